@@ -1,0 +1,3 @@
+from demo2robot.cli import main
+
+main()

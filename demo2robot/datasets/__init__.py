@@ -1,0 +1,1 @@
+"""Shapes the project generates itself: sample pairs for demos and tests, later the benchmark categories."""

@@ -1,0 +1,1 @@
+"""Correspondence quality: normalised geodesic error and accuracy curves."""

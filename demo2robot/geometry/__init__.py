@@ -1,0 +1,1 @@
+"""Mesh preparation and spectral geometry: pure functions on arrays."""

@@ -1,0 +1,1 @@
+"""Reading and writing files: meshes here; recordings (MCAP) in a later stage."""

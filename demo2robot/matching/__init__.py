@@ -1,0 +1,1 @@
+"""Dense correspondence between two meshes: functional maps, point-wise maps, the matcher pipeline."""

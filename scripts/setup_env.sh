@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Creates .venv/ at the repo root and installs demo2robot with what it needs.
+# Called by `make demo` / `make test`; safe to run again.
+#   DEMO2ROBOT_TORCH=cpu (default) | cuda | skip   which torch build to install when none is there
+#   TORCH_VERSION=2.13.0                           the torch release to install
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+PYTHON=${PYTHON:-python3}
+VENV=.venv
+TORCH_VERSION=${TORCH_VERSION:-2.13.0}
+TORCH_FLAVOUR=${DEMO2ROBOT_TORCH:-cpu}
+
+as_root() { if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null && sudo -n true 2>/dev/null; then sudo "$@"; else return 1; fi; }
+
+if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info < (3, 11))' 2>/dev/null; then
+  echo "setup: demo2robot needs Python >= 3.11; '$PYTHON' is $("$PYTHON" --version 2>&1). Set PYTHON=/path/to/python3.11" >&2
+  exit 1
+fi
+
+if [ ! -x "$VENV/bin/python" ]; then
+  if ! "$PYTHON" -m venv "$VENV" 2>/dev/null; then
+    rm -rf "$VENV"
+    # Debian ships venv separately from the interpreter.
+    pkg="python3-venv"
+    if as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q "$pkg" >/dev/null 2>&1 ||
+       { as_root apt-get update -q >/dev/null 2>&1 && as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -q "$pkg" >/dev/null; }; then
+      "$PYTHON" -m venv "$VENV"
+    else
+      echo "setup: '$PYTHON -m venv' failed; run: sudo apt-get install -y $pkg" >&2
+      exit 1
+    fi
+  fi
+fi
+PY="$VENV/bin/python"
+PIP=("$PY" -m pip install -q --disable-pip-version-check)
+
+if ! "$PY" -c 'import torch' 2>/dev/null; then
+  case "$TORCH_FLAVOUR" in
+    cpu)
+      # A wheel already on this machine (pip find-links) first, else PyTorch's CPU index.
+      # Plain PyPI resolution would pull the multi-GB CUDA build.
+      if ! "${PIP[@]}" --no-deps --no-index "torch==$TORCH_VERSION" 2>/dev/null; then
+        "${PIP[@]}" "torch==$TORCH_VERSION" --index-url https://download.pytorch.org/whl/cpu \
+          --extra-index-url https://pypi.org/simple
+      fi ;;
+    cuda) "${PIP[@]}" "torch==$TORCH_VERSION" ;;
+    skip) ;;
+    *) echo "setup: DEMO2ROBOT_TORCH must be cpu, cuda or skip (got '$TORCH_FLAVOUR')" >&2; exit 1 ;;
+  esac
+fi
+
+"${PIP[@]}" -e '.[dev]'
+"$PY" scripts/ensure_system_libs.py
