@@ -1,0 +1,117 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from demo2robot.datasets.samples import blob_creature
+from demo2robot.io.meshes import save_mesh
+
+TIMING_KEYS = {"load", "remesh", "operators", "descriptors", "fmap", "p2p", "total"}
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "demo2robot", *map(str, args)], capture_output=True, text=True, cwd=cwd)
+
+
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory):
+    d = tmp_path_factory.mktemp("pair")
+    a = save_mesh(blob_creature(1, subdivisions=4).mesh, d / "a.ply")
+    b = save_mesh(blob_creature(2, subdivisions=3).mesh, d / "b.off")
+    return a, b
+
+
+def test_match_contract_json_and_map_file(pair, tmp_path):
+    a, b = pair
+    out = tmp_path / "m.npz"
+    proc = run_cli("match", a, b, "--out", out, "--vertices", 400, "--json", "--features", "geometric")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)  # stdout holds the JSON object and nothing else
+    assert set(summary["timings"]) >= TIMING_KEYS
+    assert all(v >= 0 for v in summary["timings"].values())
+    assert summary["features"] == "geometric" and summary["output"] == str(out)
+    counts = summary["vertices"]
+    assert counts["source_input"] == 2562 and counts["target_input"] == 642
+    assert counts["source_remeshed"] <= 400 and counts["target_remeshed"] <= 400
+    with np.load(out) as data:
+        t2s, s2t = data["target_to_source"], data["source_to_target"]
+    assert t2s.shape == (642,) and s2t.shape == (2562,)
+    assert t2s.dtype.kind == "i" and 0 <= t2s.min() and t2s.max() < 2562
+    assert s2t.dtype.kind == "i" and 0 <= s2t.min() and s2t.max() < 642
+    assert len(np.unique(t2s)) > 100  # a real map, not a collapse onto a few vertices
+
+
+@pytest.mark.parametrize("features", ["hks", "wks"])
+def test_match_feature_choices_and_picture(pair, tmp_path, features):
+    a, b = pair
+    out, pic = tmp_path / "m.npz", tmp_path / "m.png"
+    proc = run_cli("match", a, b, "--out", out, "--vertices", 300, "--features", features, "--picture", pic, "--p2p", "argmax")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout == ""
+    assert out.exists() and pic.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _write_bad_inputs(d):
+    cases = {}
+    cases["missing"] = d / "nope.ply"
+    cases["directory"] = d / "folder.obj"
+    cases["directory"].mkdir()
+    cases["empty"] = d / "empty.ply"
+    cases["empty"].write_bytes(b"")
+    cases["garbage"] = d / "garbage.ply"
+    cases["garbage"].write_bytes(b"ply\nformat nonsense\n\x00\x01\x02")
+    cases["nan"] = d / "nan.off"
+    cases["nan"].write_text("OFF\n3 1 0\n0 0 0\nnan 1 0\n0 1 0\n3 0 1 2\n")
+    cases["inf"] = d / "inf.obj"
+    cases["inf"].write_text("v 0 0 0\nv inf 0 0\nv 0 1 0\nf 1 2 3\n")
+    cases["degenerate"] = d / "flat.obj"
+    cases["degenerate"].write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nf 1 2 3\nf 2 3 4\nf 1 1 2\n")
+    cases["format"] = d / "mesh.xyz"
+    cases["format"].write_text("0 0 0\n1 0 0\n")
+    cases["pointcloud"] = d / "cloud.ply"
+    cases["pointcloud"].write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                                   "property float z\nend_header\n0 0 0\n1 0 0\n0 1 0\n")
+    cases["pointcloud_obj"] = d / "cloud.obj"
+    cases["pointcloud_obj"].write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\n")
+    cases["bad_index"] = d / "badindex.obj"
+    cases["bad_index"].write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n")
+    return cases
+
+
+BAD = ["missing", "directory", "empty", "garbage", "nan", "inf", "degenerate", "format", "pointcloud", "pointcloud_obj", "bad_index"]
+
+
+@pytest.mark.parametrize("case", BAD)
+@pytest.mark.parametrize("side", ["source", "target"])
+def test_bad_input_one_line_exit_2_no_output(pair, tmp_path, case, side):
+    bad = _write_bad_inputs(tmp_path)[case]
+    good = pair[0]
+    out_dir = tmp_path / "out"
+    out = out_dir / "m.npz"
+    args = (bad, good) if side == "source" else (good, bad)
+    proc = run_cli("match", *args, "--out", out, "--vertices", 300)
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert str(bad) in lines[0] and "Traceback" not in proc.stderr
+    assert not out.exists()
+    assert not out_dir.exists() or list(out_dir.iterdir()) == []
+
+
+def test_quickstart_writes_map_and_picture(tmp_path):
+    proc = run_cli("quickstart", "--out", tmp_path / "qs", "--vertices", 500)
+    assert proc.returncode == 0, proc.stderr
+    for name in ("map.npz", "correspondence.png", "source.ply", "target.ply"):
+        assert (tmp_path / "qs" / name).exists()
+    assert "map:" in proc.stdout and "picture:" in proc.stdout
+    assert "geodesic error" in proc.stdout
+    with np.load(tmp_path / "qs" / "map.npz") as data:
+        assert data["target_to_source"].shape == (2562,)
+
+
+def test_help_lists_only_working_commands():
+    proc = run_cli("--help")
+    assert proc.returncode == 0
+    assert "match" in proc.stdout and "quickstart" in proc.stdout
