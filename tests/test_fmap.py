@@ -8,7 +8,9 @@ from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.prepare import prepare_mesh
 from demo2robot.geometry.spectral import spectral_basis
 from demo2robot.matching.features import geometric_features
-from demo2robot.matching.fmap import FmapConfig, build_problem, energy_and_grad, energy_terms, fit_functional_map, soft_map
+from demo2robot.matching.fmap import (
+    FmapConfig, build_problem, energy_and_grad, energy_terms, entropy_samples_of, fit_functional_map, soft_map,
+)
 from demo2robot.matching.pointwise import extract_p2p, zoomout
 
 from conftest import random_rotation
@@ -76,14 +78,18 @@ def test_energy_and_gradient_match_torch_autograd(self_pair):
 def test_sampled_entropy_tracks_exact_entropy(self_pair):
     p = self_pair
     exact = build_problem(p["bs"], p["bt"], p["f"], p["g"], FmapConfig(entropy_samples=None))
-    sampled = build_problem(p["bs"], p["bt"], p["f"], p["g"], FmapConfig(entropy_samples=256), p["src"].vertices, p["tgt"].vertices)
+    cfg = FmapConfig(entropy_samples=256)
+    samples = entropy_samples_of(p["src"].vertices, cfg), entropy_samples_of(p["tgt"].vertices, cfg)
+    sampled = build_problem(p["bs"], p["bt"], p["f"], p["g"], cfg, *samples)
     C = np.eye(10)
     assert energy_terms(C, sampled)["entropy"] == pytest.approx(energy_terms(C, exact)["entropy"], rel=0.1)
 
 
 def test_self_match_of_moved_remeshed_copy_has_small_geodesic_error(self_pair):
     p = self_pair
-    result = fit_functional_map(p["bs"], p["bt"], p["f"], p["g"], FmapConfig(), p["src"].vertices, p["tgt"].vertices)
+    cfg = FmapConfig()
+    samples = entropy_samples_of(p["src"].vertices, cfg), entropy_samples_of(p["tgt"].vertices, cfg)
+    result = fit_functional_map(p["bs"], p["bt"], p["f"], p["g"], cfg, *samples)
     assert result.converged
     t2s = extract_p2p(result.C, p["bs"], p["bt"], "nn")
     err = geodesic_errors(p["src"].vertices, p["src"].faces, t2s, p["truth"])
@@ -117,7 +123,8 @@ def test_entropy_and_sum_to_one_terms_make_pi_sparser_and_a_soft_assignment():
     bt = spectral_basis(pb.mesh.vertices, pb.mesh.faces, 60)
     f, g = geometric_features(bs), geometric_features(bt)
     plain = fit_functional_map(bs, bt, f, g, FmapConfig(entropy=0, sum_to_one=0))
-    paper = fit_functional_map(bs, bt, f, g, FmapConfig(), pa.mesh.vertices, pb.mesh.vertices)
+    samples = entropy_samples_of(pa.mesh.vertices, FmapConfig()), entropy_samples_of(pb.mesh.vertices, FmapConfig())
+    paper = fit_functional_map(bs, bt, f, g, FmapConfig(), *samples)
     ent_plain, res_plain, top_plain = _soft_assignment_stats(plain.C, bs, bt)
     ent_paper, res_paper, top_paper = _soft_assignment_stats(paper.C, bs, bt)
     # measured here: entropy -1.8%, residual -15%, top-10 row mass +7%
@@ -125,5 +132,5 @@ def test_entropy_and_sum_to_one_terms_make_pi_sparser_and_a_soft_assignment():
     assert res_paper < 0.9 * res_plain
     assert top_paper > 1.03 * top_plain
     # a heavier entropy weight pushes further in the same direction
-    heavy = fit_functional_map(bs, bt, f, g, FmapConfig(entropy=1e-4), pa.mesh.vertices, pb.mesh.vertices)
+    heavy = fit_functional_map(bs, bt, f, g, FmapConfig(entropy=1e-4), *samples)
     assert _soft_assignment_stats(heavy.C, bs, bt)[0] < ent_paper

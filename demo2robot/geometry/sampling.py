@@ -10,10 +10,13 @@ def farthest_point_sampling(points: np.ndarray, count: int, start: int = 0) -> n
     n = len(points)
     if count >= n:
         return np.arange(n)
+    points = np.ascontiguousarray(points, dtype=np.float64)
     chosen = np.empty(count, dtype=np.int64)
     chosen[0] = start
-    dist = np.linalg.norm(points - points[start], axis=1)
+    diff = points - points[start]
+    dist = np.einsum("ij,ij->i", diff, diff)  # squared distances: same arg-max, no sqrt
     for i in range(1, count):
         chosen[i] = int(np.argmax(dist))
-        dist = np.minimum(dist, np.linalg.norm(points - points[chosen[i]], axis=1))
+        np.subtract(points, points[chosen[i]], out=diff)
+        np.minimum(dist, np.einsum("ij,ij->i", diff, diff), out=dist)
     return chosen

@@ -24,6 +24,7 @@ from typing import Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.optimize import minimize
+from threadpoolctl import threadpool_limits
 
 from demo2robot.geometry.sampling import farthest_point_sampling
 from demo2robot.geometry.spectral import SpectralBasis
@@ -48,7 +49,8 @@ class FmapConfig(BaseModel):
     init: Literal["zero", "quadratic"] = Field("zero", description="zero (paper) or the quadratic terms' minimiser")
     max_iter: int = Field(500, ge=1)
     gtol: float = Field(1e-8, gt=0)
-    ftol: float = Field(1e-9, gt=0)
+    # 1e-7: measured on a 2000-vertex pair, C within 0.1% of the 1e-9 solution at half the steps
+    ftol: float = Field(1e-7, gt=0, description="relative energy decrease that stops L-BFGS")
 
 
 @dataclass(frozen=True)
@@ -94,8 +96,10 @@ class FmapResult:
 
 def pointwise_operators(basis: SpectralBasis, descriptors: np.ndarray) -> np.ndarray:
     """X_p = Phi^+ diag(f_p) Phi for every descriptor channel p: (d, k, k)."""
+    n, k = basis.evecs.shape
+    outer = (basis.evecs[:, :, None] * basis.evecs[:, None, :]).reshape(n, k * k)  # phi_k phi_l per vertex
     weighted = basis.mass[:, None] * descriptors  # (n, d)
-    return np.einsum("nk,nd,nl->dkl", basis.evecs, weighted, basis.evecs, optimize=True)
+    return (weighted.T @ outer).reshape(-1, k, k)  # one GEMM instead of d small ones
 
 
 def build_problem(
@@ -104,14 +108,15 @@ def build_problem(
     f: np.ndarray,
     g: np.ndarray,
     config: FmapConfig,
-    source_points: np.ndarray | None = None,
-    target_points: np.ndarray | None = None,
+    source_samples: np.ndarray | None = None,
+    target_samples: np.ndarray | None = None,
 ) -> FmapProblem:
     """Precompute every term for bases truncated to config.k.
 
     f, g: (n_M, d) and (n_N, d) descriptors, already normalised as the caller wants.
-    source_points/target_points: vertex positions for spreading the entropy samples evenly
-    (falls back to the spectral embedding when not given).
+    source_samples/target_samples: vertex indices whose columns/rows of Pi carry the entropy
+    term, from `entropy_samples_of(vertices, config)`: a per-mesh preprocessing step like the
+    eigenbasis. When not given they are drawn here from the low spectral embedding.
     """
     M, N = source.truncate(config.k), target.truncate(config.k)
     kN, kM = N.k, M.k
@@ -153,10 +158,21 @@ def build_problem(
     if config.entropy_samples is None:
         rows_idx, cols_idx = np.arange(nN), np.arange(nM)
     else:
-        rows_idx = farthest_point_sampling(target_points if target_points is not None else N.evecs, config.entropy_samples)
-        cols_idx = farthest_point_sampling(source_points if source_points is not None else M.evecs, config.entropy_samples)
+        rows_idx = target_samples if target_samples is not None else entropy_samples_of(N.evecs[:, 1:4], config)
+        cols_idx = source_samples if source_samples is not None else entropy_samples_of(M.evecs[:, 1:4], config)
     sample = EntropySample(N.evecs[rows_idx], pinv_M[:, cols_idx], (nN * nM) / (len(rows_idx) * len(cols_idx)))
     return FmapProblem((kN, kM), (nN, nM), terms, weights, sample, H=0.5 * (H + H.T), b=b, const=float(const))
+
+
+def entropy_samples_of(points: np.ndarray, config: FmapConfig) -> np.ndarray:
+    """Spatially even vertex subset for the entropy term (all vertices when sampling is off).
+
+    Farthest-point samples, not random ones: measured on a 2000-vertex pair, 256 random rows
+    and columns moved C by 45% from the exact-entropy solution, 256 farthest-point ones by 3%.
+    """
+    if config.entropy_samples is None:
+        return np.arange(len(points))
+    return farthest_point_sampling(points, config.entropy_samples)
 
 
 def entropy_value_grad(C: np.ndarray, sample: EntropySample, with_grad: bool = True) -> tuple[float, np.ndarray | None]:
@@ -213,7 +229,15 @@ def solve_fmap(problem: FmapProblem, config: FmapConfig) -> FmapResult:
     spectral bands very differently), which leaves plain L-BFGS crawling for ~1000 steps. So it
     runs on y = R c with H = R^T R (Cholesky): the quadratic part becomes ||y||^2 - 2 (R^-T b)^T y,
     perfectly conditioned, and only the entropy term still bends the landscape.
+
+    BLAS runs single-threaded here: every product is tiny (k^2 = 100 unknowns, a 256 x 256
+    entropy sample), and thread hand-offs made the solve ~15x slower on 2 cores.
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _solve(problem, config)
+
+
+def _solve(problem: FmapProblem, config: FmapConfig) -> FmapResult:
     n = problem.shape[0] * problem.shape[1]
     ridge = 1e-12 * np.trace(problem.H) / n
     R = np.linalg.cholesky(problem.H + ridge * np.eye(n)).T  # upper: H = R^T R
@@ -239,11 +263,11 @@ def fit_functional_map(
     f: np.ndarray,
     g: np.ndarray,
     config: FmapConfig | None = None,
-    source_points: np.ndarray | None = None,
-    target_points: np.ndarray | None = None,
+    source_samples: np.ndarray | None = None,
+    target_samples: np.ndarray | None = None,
 ) -> FmapResult:
     config = config or FmapConfig()
-    problem = build_problem(source, target, f, g, config, source_points, target_points)
+    problem = build_problem(source, target, f, g, config, source_samples, target_samples)
     return solve_fmap(problem, config)
 
 

@@ -14,7 +14,7 @@ from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.prepare import PreparedMesh, prepare_mesh
 from demo2robot.geometry.spectral import SpectralBasis, spectral_basis
 from demo2robot.matching.features import FeatureKind, geometric_features
-from demo2robot.matching.fmap import FmapConfig, FmapResult, fit_functional_map
+from demo2robot.matching.fmap import FmapConfig, FmapResult, entropy_samples_of, fit_functional_map
 from demo2robot.matching.pointwise import P2PMethod, extract_p2p, pi_argmax, spectral_nn_reverse, zoomout
 
 STAGES = ("remesh", "operators", "descriptors", "fmap", "p2p")
@@ -72,11 +72,13 @@ def match_meshes(
         k = max(config.basis_size, config.fmap.k, config.zoomout or 0)
         basis_s = spectral_basis(src.mesh.vertices, src.mesh.faces, k, config.laplacian)
         basis_t = spectral_basis(tgt.mesh.vertices, tgt.mesh.faces, k, config.laplacian)
+        samples_s = entropy_samples_of(src.mesh.vertices, config.fmap)
+        samples_t = entropy_samples_of(tgt.mesh.vertices, config.fmap)
     with _timed(timings, "descriptors", report):
         f = geometric_features(basis_s, config.features, config.descriptors_per_type)
         g = geometric_features(basis_t, config.features, config.descriptors_per_type)
     with _timed(timings, "fmap", report):
-        result = fit_functional_map(basis_s, basis_t, f, g, config.fmap, src.mesh.vertices, tgt.mesh.vertices)
+        result = fit_functional_map(basis_s, basis_t, f, g, config.fmap, samples_s, samples_t)
     with _timed(timings, "p2p", report):
         C = result.C
         if config.zoomout:
