@@ -115,3 +115,18 @@ def test_prepare_maps_back_to_input_and_samples_colours():
     back = shape.vertices[prepared.input_vertex[prepared.from_input]]
     spacing = np.sqrt(shape.area() / work.n_vertices)
     assert np.median(np.linalg.norm(back - shape.vertices, axis=1)) < 1.5 * spacing
+
+
+def test_obj_with_two_textured_materials_and_an_untextured_one(tmp_path):
+    for name, rgb in (("red.png", (255, 0, 0)), ("green.png", (0, 255, 0))):
+        Image.fromarray(np.full((4, 6, 3), rgb, np.uint8)).save(tmp_path / name)
+    (tmp_path / "m.mtl").write_text(
+        "newmtl a\nmap_Kd red.png\nnewmtl b\nmap_Kd -bm 1.0 green.png\nnewmtl c\nKd 0 0 1\n"
+    )
+    (tmp_path / "m.obj").write_text(
+        "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nvt 0.2 0.2\nvt 0.8 0.2\nvt 0.8 0.8\n"
+        "usemtl a\nf 1/1 2/2 3/3\nusemtl b\nf 1/1 3/2 4/3\nusemtl c\nf 2/1 5/2 3/3\n"
+    )
+    mesh = load_mesh(tmp_path / "m.obj")
+    colors = mesh.sample_colors(np.arange(3), np.full((3, 3), 1 / 3))
+    np.testing.assert_allclose(colors, [[1, 0, 0], [0, 1, 0], [0, 0, 1]], atol=1e-6)

@@ -14,6 +14,7 @@ from demo2robot.geometry.mesh import Mesh, clean, face_areas
 
 GROWTH = 1.05  # edge-length step between attempts: ~10% fewer vertices each time
 MAX_ATTEMPTS = 40
+ACCEPT = 0.9  # a first probe within 10% under the budget is kept
 
 
 def _meshset(vertices: np.ndarray, faces: np.ndarray):
@@ -63,13 +64,17 @@ def expected_edge_length(area: float, n_vertices: int) -> float:
 def remesh_to_budget(mesh: Mesh, target_vertices: int, iterations: int = 10) -> Mesh:
     """Largest remeshing found whose vertex count is at most `target_vertices`.
 
-    One probe at the equilateral estimate rescales the edge length (count ~ 1/length^2) to
-    just under the budget's length; from there the length grows by GROWTH until the count
-    drops below the target, as the paper's appendix does.
+    One probe at the equilateral estimate; unless it already lands within 10% under the
+    budget, it rescales the edge length (count ~ 1/length^2) to just under the budget's
+    length, and from there the length grows by GROWTH until the count drops below the
+    target, as the paper's appendix does.
     """
     area = float(face_areas(mesh.vertices, mesh.faces).sum())
     length = expected_edge_length(area, target_vertices)
-    v, _ = isotropic_remesh(mesh.vertices, mesh.faces, length, iterations)
+    v, f = isotropic_remesh(mesh.vertices, mesh.faces, length, iterations)
+    probe = clean(Mesh(v, f, name=mesh.name))
+    if ACCEPT * target_vertices <= probe.n_vertices <= target_vertices:
+        return probe  # the estimate already landed just under budget: each attempt costs ~0.6 s at 10k input vertices
     length *= 0.97 * math.sqrt(len(v) / target_vertices)
     for _ in range(MAX_ATTEMPTS):
         v, f = isotropic_remesh(mesh.vertices, mesh.faces, length, iterations)
