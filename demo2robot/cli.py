@@ -99,7 +99,8 @@ def match(
     src_mesh, tgt_mesh = _load(source), _load(target)
     load_time = time.perf_counter() - t0
     if not as_json:
-        err.print(f"features: {features} (HKS/WKS spectral descriptors, {config.descriptors_per_type} per type)")
+        kinds = {"hks": "HKS", "wks": "WKS", "geometric": "HKS + WKS"}[features]
+        err.print(f"features: {features} ({kinds} spectral descriptors, {config.descriptors_per_type} per type)")
     with stage_progress(not as_json, 5) as report:
         result = match_meshes(src_mesh, tgt_mesh, config, report)
     Correspondence(result.target_to_source, result.source_to_target, result.C, features).save(out)
