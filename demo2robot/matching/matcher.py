@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -27,7 +27,7 @@ class MatchConfig(BaseModel):
     features: FeatureKind = "geometric"
     descriptors_per_type: int = Field(16, ge=1, description="HKS times / WKS energies")
     basis_size: int = Field(100, ge=10, description="eigenpairs computed (descriptors use them all)")
-    laplacian: str = Field("auto", pattern="^(auto|cotangent|robust)$")
+    laplacian: Literal["auto", "cotangent", "robust"] = "auto"
     fmap: FmapConfig = FmapConfig()
     p2p: P2PMethod = "nn"
     zoomout: int | None = Field(None, ge=2, description="refine with ZoomOut up to this many eigenfunctions")
@@ -91,7 +91,11 @@ def match_meshes(
 
 
 def point_maps(C: np.ndarray, source: SpectralBasis, target: SpectralBasis, method: P2PMethod) -> tuple[np.ndarray, np.ndarray]:
-    """(target -> source, source -> target) on the remeshed vertices."""
+    """(target -> source, source -> target) on the remeshed vertices.
+
+    A Hungarian assignment is one-to-one in one direction only, so the reverse map of the
+    Pi-based methods is Pi's column-wise arg-max.
+    """
     t2s = extract_p2p(C, source, target, method)
     s2t = pi_argmax(C, source, target, axis=0) if method in ("argmax", "hungarian") else spectral_nn_reverse(C, source, target)
     return t2s, s2t
