@@ -21,6 +21,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     help="demo2robot: dense 3D semantic correspondence (DenseMatcher) from a human demo to a robot.",
 )
+dataset_app = typer.Typer(no_args_is_help=True, help="Generate datasets in the DenseCorr3D layout.")
+app.add_typer(dataset_app, name="dataset")
 err = Console(stderr=True)
 
 
@@ -172,6 +174,173 @@ def quickstart(
     typer.echo(f"quality against the generator's ground truth ({len(sample)} target vertices): "
                f"mean normalised geodesic error {errors.mean():.4f}, AUC@0.1 {auc(errors):.3f}")
     typer.echo(f"time: {result.timings['total']:.1f} s ({', '.join(f'{k} {v:.2f}' for k, v in result.timings.items() if k != 'total')})")
+
+
+def _csv(value: Optional[str]) -> list[str] | None:
+    return [v.strip() for v in value.split(",") if v.strip()] if value else None
+
+
+@contextmanager
+def counter_progress(description: str) -> Iterator:
+    """A spinner with a running label, for loops whose length is not worth computing up front."""
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err, transient=True) as bar:
+        task = bar.add_task(description, total=None)
+        yield lambda label: bar.update(task, description=f"{description}: {label}")
+
+
+@dataset_app.command("synth")
+def dataset_synth(
+    out: Path = typer.Option(..., "--out", "-o", help="dataset root to write"),
+    categories: Optional[str] = typer.Option(None, help="comma-separated categories (default: all)"),
+    instances: int = typer.Option(8, help="instances per category (held-out categories: --held-out-instances)"),
+    held_out_instances: int = typer.Option(6, help="instances per held-out category (all test)"),
+    seed: int = typer.Option(0, help="dataset seed"),
+) -> None:
+    """Synthetic textured categories with semantic groups, in the DenseCorr3D layout."""
+    from demo2robot.datasets.synthetic.categories import CATEGORIES
+    from demo2robot.datasets.synthetic.generate import generate_dataset
+
+    names = _csv(categories)
+    unknown = [n for n in names or [] if n not in CATEGORIES]
+    if unknown:
+        raise InputError(None, f"unknown categories: {', '.join(unknown)} (known: {', '.join(CATEGORIES)})")
+    if instances < 1 or held_out_instances < 1:
+        raise InputError(None, "--instances and --held-out-instances must be at least 1")
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "exists and is not a folder")
+    t0 = time.perf_counter()
+    with counter_progress("generating") as report:
+        root = generate_dataset(out, names, instances, held_out_instances, seed, report)
+    typer.echo(f"dataset written to {root} in {time.perf_counter() - t0:.0f} s "
+               f"({len(names or CATEGORIES)} categories; splits in {root}/{{train,val,test}}_files.txt)")
+
+
+def synthetic_root(seed: int, instances: int, held_out_instances: int) -> Path:
+    from demo2robot.cache import cache_dir
+    from demo2robot.datasets.synthetic.generate import GENERATOR_VERSION
+
+    base = cache_dir() or Path("outputs")
+    return base / "datasets" / f"synthetic-v{GENERATOR_VERSION}-s{seed}-n{instances}-h{held_out_instances}"
+
+
+@app.command()
+def bench(
+    suite: str = typer.Option("synthetic", help="synthetic | densecorr3d (ignored with --pairs)"),
+    root: Optional[Path] = typer.Option(None, help="dataset root for --suite densecorr3d (or a synthetic set)"),
+    pairs: Optional[Path] = typer.Option(None, help="pair list: 'source target source_gt target_gt [name]' per line"),
+    quick: bool = typer.Option(False, help="4 categories (1 held out), 4 test instances each"),
+    categories: Optional[str] = typer.Option(None, help="comma-separated categories to run"),
+    methods: str = typer.Option("demo2robot,pyfm,nn,hungarian", help="comma-separated methods"),
+    ablation: bool = typer.Option(False, help="also run demo2robot without the entropy / sum-to-1 terms"),
+    json_out: Optional[Path] = typer.Option(None, "--json", help="write the report as JSON"),
+    markdown_out: Optional[Path] = typer.Option(None, "--markdown", help="write the table as Markdown"),
+    plot: Optional[Path] = typer.Option(None, help="write accuracy-vs-threshold curves (.png)"),
+    seed: int = typer.Option(0, help="synthetic dataset seed"),
+    instances: int = typer.Option(8, help="synthetic instances per category"),
+) -> None:
+    """Score correspondence methods on a suite: Err and AUC per category, All, Held-out."""
+    from demo2robot.datasets.densecorr3d import DenseCorr3D
+    from demo2robot.datasets.synthetic.generate import generate_dataset
+    from demo2robot.evaluation.bench import QUICK_CATEGORIES, QUICK_INSTANCES, run_dataset, run_pairs
+    from demo2robot.evaluation.methods import build_methods
+    from demo2robot.evaluation.metrics import AUC_THRESHOLDS
+    from demo2robot.evaluation.report import markdown, rich_table, write_json, write_text
+    from demo2robot.matching.matcher import MatchConfig
+    from demo2robot.viz.curves import plot_accuracy_curves
+
+    try:
+        chosen = build_methods(_csv(methods) or [], ablation, MatchConfig(vertices=None if pairs is None else 2000))
+    except ValueError as exc:
+        raise InputError(None, str(exc)) from None
+    for path, suffix in ((json_out, ".json"), (markdown_out, ".md"), (plot, ".png")):
+        if path is not None:
+            _check_output(path, suffix)
+    cats = _csv(categories)
+    t0 = time.perf_counter()
+    with counter_progress("bench") as report:
+        if pairs is not None:
+            result = run_pairs(pairs, chosen, report)
+        elif suite == "synthetic":
+            held = 6
+            data_root = root or synthetic_root(seed, instances, held)
+            if quick and not cats:
+                cats = list(QUICK_CATEGORIES)
+            generate_dataset(data_root, cats, instances, held, seed, lambda s: report(f"generating {s}"))
+            result = run_dataset("synthetic-quick" if quick else "synthetic", DenseCorr3D(data_root), chosen, cats,
+                                 QUICK_INSTANCES if quick else None, report)
+        elif suite == "densecorr3d":
+            if root is None:
+                raise InputError(None, "--suite densecorr3d needs --root DIR")
+            try:
+                result = run_dataset("densecorr3d", DenseCorr3D(root), chosen, cats, QUICK_INSTANCES if quick else None, report)
+            except ValueError as exc:
+                raise InputError(root, str(exc)) from None
+        else:
+            raise InputError(None, f"--suite must be synthetic or densecorr3d (got '{suite}')")
+    wide = Console(stderr=True, width=max(err.width, 40 + 22 * len(chosen)))  # never wrap the table's cells
+    wide.print(rich_table(result))
+    err.print(f"{time.perf_counter() - t0:.0f} s in all")
+    if json_out:
+        typer.echo(f"json: {write_json(result.report, json_out)}")
+    if markdown_out:
+        typer.echo(f"markdown: {write_text(markdown_out, markdown(result))}")
+    if plot:
+        typer.echo(f"plot: {plot_accuracy_curves(result.curves, AUC_THRESHOLDS, plot, result.report.suite)}")
+
+
+@app.command("show-map")
+def show_map(
+    source: Path = typer.Argument(..., help="source mesh"),
+    target: Path = typer.Argument(..., help="target mesh"),
+    map_file: Path = typer.Argument(..., metavar="MAP.npz", help="map written by `demo2robot match`"),
+    out: Path = typer.Option(..., "--out", "-o", help="picture to write (.png)"),
+    keypoints: Optional[str] = typer.Option(None, help="comma-separated source vertex indices to mark on both meshes"),
+) -> None:
+    """Render source and target side by side, the target coloured by its matched source point's position."""
+    from demo2robot.matching.correspondence import Correspondence
+    from demo2robot.viz.correspondence import render_correspondence
+
+    _check_output(out, ".png")
+    src, tgt = _load(source), _load(target)
+    corr = Correspondence.load(map_file)
+    if corr.target_to_source.shape != (tgt.n_vertices,) or corr.source_to_target.shape != (src.n_vertices,):
+        raise InputError(map_file, f"map is for {len(corr.source_to_target)} / {len(corr.target_to_source)} vertices, "
+                                   f"meshes have {src.n_vertices} / {tgt.n_vertices}")
+    kp = None
+    if keypoints:
+        try:
+            kp = [int(k) for k in _csv(keypoints)]
+        except ValueError:
+            raise InputError(None, f"--keypoints must be integers (got '{keypoints}')") from None
+        if min(kp) < 0 or max(kp) >= src.n_vertices:
+            raise InputError(None, f"--keypoints must lie in 0..{src.n_vertices - 1}")
+    render_correspondence(src, tgt, corr.target_to_source, out, source_keypoints=kp, source_to_target=corr.source_to_target)
+    typer.echo(f"picture: {out}")
+
+
+@app.command("show-groups")
+def show_groups(
+    instance: Path = typer.Argument(..., help="an instance folder: simple_mesh.obj + groups.txt"),
+    out: Path = typer.Option(..., "--out", "-o", help="picture to write (.png)"),
+) -> None:
+    """Show an instance's semantic groups, one colour each, from the front and the back."""
+    import json as _json
+
+    from demo2robot.datasets.densecorr3d import Instance
+    from demo2robot.viz.groups import render_groups
+
+    _check_output(out, ".png")
+    if not instance.is_dir():
+        raise InputError(instance, "is not an instance folder")
+    inst = Instance(instance.parent.name, instance.name, instance)
+    names = [f"group {g}" for g in range(len(inst.groups))]
+    meta = instance.parent.parent / "categories.json"
+    if meta.exists():
+        listed = _json.loads(meta.read_text()).get(inst.category, {}).get("groups")
+        if listed and len(listed) == len(names):
+            names = listed
+    render_groups(inst.simple_mesh, inst.labels, names, out, title=inst.id)
+    typer.echo(f"picture: {out}")
 
 
 if __name__ == "__main__":

@@ -61,7 +61,8 @@ def _torch_energy(C, bs, bt, f, g, cfg):
 
 def test_energy_and_gradient_match_torch_autograd(self_pair):
     p = self_pair
-    cfg = FmapConfig(entropy_samples=None, entropy=1e-2)  # entropy weight up so its gradient shows
+    # entropy weight up so its gradient shows; float64 for a tight comparison
+    cfg = FmapConfig(entropy_samples=None, entropy=1e-2, entropy_dtype="float64")
     problem = build_problem(p["bs"], p["bt"], p["f"], p["g"], cfg)
     C0 = np.random.default_rng(0).normal(scale=0.3, size=(10, 10)) + np.eye(10)
     e, grad = energy_and_grad(C0.ravel(), problem)

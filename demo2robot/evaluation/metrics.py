@@ -25,7 +25,9 @@ def geodesic_errors(vertices: np.ndarray, faces: np.ndarray, predicted: np.ndarr
     bounds = np.append(starts, len(order))
     for u, s, e in zip(uniq, bounds[:-1], bounds[1:]):
         idx = order[s:e]
-        errors[idx] = solver.compute_distance(int(u))[predicted[idx]]
+        d = solver.compute_distance(int(u))
+        d[u] = 0.0  # the heat method's distance at its own source is small but not 0
+        errors[idx] = d[predicted[idx]]
     return errors / np.sqrt(face_areas(vertices, faces).sum())
 
 
@@ -35,3 +37,33 @@ def accuracy_curve(errors: np.ndarray, thresholds: np.ndarray = AUC_THRESHOLDS) 
 
 def auc(errors: np.ndarray, thresholds: np.ndarray = AUC_THRESHOLDS) -> float:
     return float(accuracy_curve(errors, thresholds).mean())
+
+
+def distance_to_groups(vertices: np.ndarray, faces: np.ndarray, groups: list[np.ndarray]) -> np.ndarray:
+    """(G, n) geodesic distance from every vertex to the nearest vertex of each group (inf if empty)."""
+    solver = heat_solver(vertices, faces)
+    out = np.full((len(groups), len(vertices)), np.inf)
+    for g, members in enumerate(groups):
+        if len(members):
+            out[g] = solver.compute_distance_multisource([int(i) for i in members])
+            out[g, members] = 0.0  # the heat method smooths near its sources: members are exactly 0
+    return np.maximum(out, 0.0)
+
+
+def semantic_errors(
+    source_vertices: np.ndarray,
+    source_faces: np.ndarray,
+    source_groups: list[np.ndarray],
+    target_labels: np.ndarray,
+    predicted: np.ndarray,
+    group_distances: np.ndarray | None = None,
+) -> np.ndarray:
+    """The paper's DenseCorr3D error: for each target vertex with a group, the geodesic distance on
+    the source from the predicted source vertex to the nearest vertex of the true group, divided by
+    sqrt(source area). Targets without a group, or whose group is empty on the source, are skipped."""
+    if group_distances is None:
+        group_distances = distance_to_groups(source_vertices, source_faces, source_groups)
+    valid = target_labels >= 0
+    valid[valid] = np.isfinite(group_distances[target_labels[valid], 0])
+    d = group_distances[target_labels[valid], predicted[valid]]
+    return d / np.sqrt(face_areas(source_vertices, source_faces).sum())

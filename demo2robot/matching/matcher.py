@@ -56,6 +56,31 @@ def _timed(timings: dict[str, float], stage: str, report: Callable[[str], None] 
     timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - t0
 
 
+@dataclass
+class MatchInput:
+    """One mesh made ready for matching: remeshed, with its basis, features and entropy samples."""
+
+    prepared: PreparedMesh
+    basis: SpectralBasis
+    features: np.ndarray
+    entropy_samples: np.ndarray
+
+
+def prepare_input(mesh: Mesh, config: MatchConfig, timings: dict[str, float] | None = None,
+                  report: Callable[[str], None] | None = None) -> MatchInput:
+    """Per-mesh work (remesh, operators, descriptors), reusable across every pair the mesh is in."""
+    timings = {} if timings is None else timings
+    with _timed(timings, "remesh", report):
+        prepared = prepare_mesh(mesh, config.vertices)
+    with _timed(timings, "operators", report):
+        k = max(config.basis_size, config.fmap.k, config.zoomout or 0)
+        basis = spectral_basis(prepared.mesh.vertices, prepared.mesh.faces, k, config.laplacian)
+        samples = entropy_samples_of(prepared.mesh.vertices, config.fmap)
+    with _timed(timings, "descriptors", report):
+        features = geometric_features(basis, config.features, config.descriptors_per_type)
+    return MatchInput(prepared, basis, features, samples)
+
+
 def match_meshes(
     source: Mesh,
     target: Mesh,
@@ -65,29 +90,47 @@ def match_meshes(
     """Dense correspondence between two input meshes, returned on their own vertices."""
     config = config or MatchConfig()
     timings: dict[str, float] = {}
-    with _timed(timings, "remesh", report):
-        src = prepare_mesh(source, config.vertices)
-        tgt = prepare_mesh(target, config.vertices)
-    with _timed(timings, "operators", report):
-        k = max(config.basis_size, config.fmap.k, config.zoomout or 0)
-        basis_s = spectral_basis(src.mesh.vertices, src.mesh.faces, k, config.laplacian)
-        basis_t = spectral_basis(tgt.mesh.vertices, tgt.mesh.faces, k, config.laplacian)
-        samples_s = entropy_samples_of(src.mesh.vertices, config.fmap)
-        samples_t = entropy_samples_of(tgt.mesh.vertices, config.fmap)
-    with _timed(timings, "descriptors", report):
-        f = geometric_features(basis_s, config.features, config.descriptors_per_type)
-        g = geometric_features(basis_t, config.features, config.descriptors_per_type)
+    src = prepare_input(source, config, timings, report)
+    tgt = prepare_input(target, config, timings, report)
+    return match_inputs(src, tgt, config, timings, report)
+
+
+def match_inputs(
+    src: MatchInput,
+    tgt: MatchInput,
+    config: MatchConfig,
+    timings: dict[str, float] | None = None,
+    report: Callable[[str], None] | None = None,
+) -> MatchResult:
+    """Functional map, point maps and lifting for two prepared meshes."""
+    timings = {} if timings is None else timings
     with _timed(timings, "fmap", report):
-        result = fit_functional_map(basis_s, basis_t, f, g, config.fmap, samples_s, samples_t)
+        result = fit_functional_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,
+                                    _samples_for(src, config), _samples_for(tgt, config))
     with _timed(timings, "p2p", report):
         C = result.C
         if config.zoomout:
-            C = zoomout(C, basis_s, basis_t, config.zoomout)
-        t2s, s2t = point_maps(C, basis_s, basis_t, config.p2p)
-        target_to_source = src.input_vertex[t2s[tgt.from_input]]
-        source_to_target = tgt.input_vertex[s2t[src.from_input]]
-    timings["total"] = sum(timings[s] for s in STAGES)
-    return MatchResult(target_to_source, source_to_target, t2s, s2t, C, result, src, tgt, config.features, timings)
+            C = zoomout(C, src.basis, tgt.basis, config.zoomout)
+        t2s, s2t = point_maps(C, src.basis, tgt.basis, config.p2p)
+        target_to_source = lift_map(t2s, src.prepared, tgt.prepared)
+        source_to_target = lift_map(s2t, tgt.prepared, src.prepared)
+    timings["total"] = sum(timings.get(s, 0.0) for s in STAGES)
+    return MatchResult(target_to_source, source_to_target, t2s, s2t, C, result, src.prepared, tgt.prepared,
+                       config.features, timings)
+
+
+def _samples_for(item: MatchInput, config: MatchConfig) -> np.ndarray:
+    """The input's entropy samples if they were drawn for this config's count, else fresh ones."""
+    want = config.fmap.entropy_samples
+    n = item.prepared.mesh.n_vertices
+    if want is None or len(item.entropy_samples) == min(want, n):
+        return item.entropy_samples
+    return entropy_samples_of(item.prepared.mesh.vertices, config.fmap)
+
+
+def lift_map(to_from_remeshed: np.ndarray, from_mesh: PreparedMesh, to_mesh: PreparedMesh) -> np.ndarray:
+    """A map between remeshes (to -> from) as a map between the input meshes' vertices."""
+    return from_mesh.input_vertex[to_from_remeshed[to_mesh.from_input]]
 
 
 def point_maps(C: np.ndarray, source: SpectralBasis, target: SpectralBasis, method: P2PMethod) -> tuple[np.ndarray, np.ndarray]:

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from demo2robot.geometry.mesh import Mesh
-from demo2robot.io.atomic import atomic_output
+from demo2robot.viz.render import draw_mesh, draw_points, figure, save_figure
 
 
 def coordinate_colors(vertices: np.ndarray) -> np.ndarray:
@@ -31,48 +31,43 @@ def principal_frame(vertices: np.ndarray) -> np.ndarray:
     return centred @ vt.T
 
 
-def _draw(ax, vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray, title: str) -> None:
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
-
-    tris = vertices[faces]
-    normals = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
-    normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-    light = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
-    shade = 0.45 + 0.55 * np.abs(normals @ light)  # two-sided Lambert so open meshes read well
-    face_colors = np.clip(colors[faces].mean(axis=1) * shade[:, None], 0, 1)
-    ax.add_collection3d(Poly3DCollection(tris, facecolors=face_colors, edgecolors="none", linewidths=0))
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    centre, half = (lo + hi) / 2, (hi - lo).max() / 2
-    for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
-        setter(c - half, c + half)
-    ax.set_box_aspect((1, 1, 1), zoom=1.5)
-    ax.view_init(elev=20, azim=-60)
-    ax.set_axis_off()
-    ax.set_title(title, fontsize=10)
-
-
 def render_correspondence(
-    source: Mesh, target: Mesh, target_to_source: np.ndarray, path: str | Path, title: str = ""
+    source: Mesh,
+    target: Mesh,
+    target_to_source: np.ndarray,
+    path: str | Path,
+    title: str = "",
+    source_keypoints: np.ndarray | None = None,
+    source_to_target: np.ndarray | None = None,
 ) -> Path:
-    """Write a PNG with the source (left) and the target coloured through the map (right)."""
-    import matplotlib
+    """Write a PNG with the source (left) and the target coloured through the map (right).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    source_keypoints: source vertex indices to mark; on the target they are drawn where
+    source_to_target sends them (required with keypoints), in the same colours.
+    """
     src_v = principal_frame(source.vertices)
     tgt_v = principal_frame(target.vertices)
     src_colors = coordinate_colors(src_v)
-    fig = plt.figure(figsize=(10, 4.6), dpi=110)
-    _draw(fig.add_subplot(1, 2, 1, projection="3d"), src_v, source.faces, src_colors,
-          f"source: {source.name or 'mesh'} ({source.n_vertices} vertices)")
-    _draw(fig.add_subplot(1, 2, 2, projection="3d"), tgt_v, target.faces, src_colors[target_to_source],
-          f"target: {target.name or 'mesh'} ({target.n_vertices} vertices), colours via the map")
+    fig = figure(10, 4.6)
+    ax_s = draw_mesh(fig.add_subplot(1, 2, 1, projection="3d"), src_v, source.faces, src_colors,
+                     f"source: {source.name or 'mesh'} ({source.n_vertices} vertices)")
+    ax_t = draw_mesh(fig.add_subplot(1, 2, 2, projection="3d"), tgt_v, target.faces, src_colors[target_to_source],
+                     f"target: {target.name or 'mesh'} ({target.n_vertices} vertices), colours via the map")
+    if source_keypoints is not None and len(source_keypoints):
+        if source_to_target is None:
+            raise ValueError("keypoints need the source_to_target map")
+        kp = np.asarray(source_keypoints, np.int64)
+        marks = _keypoint_palette(len(kp))
+        labels = [str(i) for i in range(len(kp))]
+        draw_points(ax_s, src_v[kp], marks, labels=labels)
+        draw_points(ax_t, tgt_v[source_to_target[kp]], marks, labels=labels)
     if title:
         fig.suptitle(title, fontsize=11)
     fig.tight_layout()
-    path = Path(path)
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
+
+
+def _keypoint_palette(n: int) -> np.ndarray:
+    import matplotlib
+
+    return matplotlib.colormaps["tab10"](np.arange(n) % 10)[:, :3]

@@ -1,0 +1,1 @@
+"""Synthetic DenseCorr3D-style categories: implicit part models, semantic groups, textures, splits."""

@@ -1,0 +1,193 @@
+"""Benchmark runner: every method on every pair of a suite, scored as the paper scores DenseCorr3D.
+
+Suites: `synthetic` (generated into the cache when missing), `densecorr3d` (a folder in that
+layout) and a pair list. DenseCorr3D-style suites take all ordered pairs of test instances
+within a category (self-pairs included, n^2 as in the paper), match the `simple_mesh` files
+without further remeshing, and score on simple_mesh with its groups.txt: the geodesic distance
+from the predicted source vertex to the nearest vertex of the target vertex's true group, over
+sqrt(source area). Pair lists are matched like `demo2robot match` (remeshed to 2000) and scored
+against the true vertex on the input source mesh. Err = 100 x mean; AUC over linspace(0, 0.1, 40).
+Category scores average their pairs; "all" and "held_out" average categories.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from pydantic import BaseModel
+
+from demo2robot.datasets.densecorr3d import DenseCorr3D, Instance
+from demo2robot.evaluation.methods import Method
+from demo2robot.evaluation.metrics import accuracy_curve, distance_to_groups, geodesic_errors, semantic_errors
+from demo2robot.evaluation.pairs import ground_truth_rows, read_pairs
+from demo2robot.io.meshes import load_mesh
+from demo2robot.matching.matcher import MatchConfig, MatchInput, prepare_input
+
+QUICK_CATEGORIES = ("banana", "mug", "chair", "cucumber")
+QUICK_INSTANCES = 4
+MAX_GT_ROWS = 1000  # pair-list rows scored per pair (evenly spaced): one heat solve each
+
+
+class Score(BaseModel):
+    auc: float
+    err: float
+
+
+class CategoryScore(Score):
+    pairs: int
+
+
+class MethodReport(BaseModel):
+    all: Score
+    held_out: Score
+    categories: dict[str, CategoryScore]
+    sec_per_pair: float
+
+
+class BenchReport(BaseModel):
+    suite: str
+    methods: dict[str, MethodReport]
+
+
+@dataclass
+class _Tally:
+    """Per method: per category the pairs' errors summaries, plus the mean accuracy curve."""
+
+    curves: dict[str, list[np.ndarray]] = field(default_factory=dict)
+    errs: dict[str, list[float]] = field(default_factory=dict)
+    seconds: float = 0.0
+    pairs: int = 0
+
+    def add(self, category: str, errors: np.ndarray, seconds: float) -> None:
+        self.curves.setdefault(category, []).append(accuracy_curve(errors))
+        self.errs.setdefault(category, []).append(float(errors.mean()) if errors.size else float("nan"))
+        self.seconds += seconds
+        self.pairs += 1
+
+
+@dataclass
+class BenchResult:
+    report: BenchReport
+    curves: dict[str, np.ndarray]  # method -> accuracy at AUC_THRESHOLDS, averaged over categories
+    held_out: set[str]
+
+
+def _summarise(tally: _Tally, held_out: set[str], extra_seconds: float) -> tuple[MethodReport, np.ndarray]:
+    cats = {}
+    cat_curves = {}
+    for cat, curves in tally.curves.items():
+        curve = np.mean(curves, axis=0)
+        cat_curves[cat] = curve
+        cats[cat] = CategoryScore(auc=float(curve.mean()), err=100 * float(np.nanmean(tally.errs[cat])), pairs=len(curves))
+
+    def pooled(names):
+        names = [n for n in names if n in cats]
+        if not names:
+            return Score(auc=float("nan"), err=float("nan"))
+        return Score(auc=float(np.mean([cats[n].auc for n in names])), err=float(np.mean([cats[n].err for n in names])))
+
+    all_curve = np.mean(list(cat_curves.values()), axis=0)
+    report = MethodReport(all=pooled(list(cats)), held_out=pooled(sorted(held_out)), categories=cats,
+                          sec_per_pair=(tally.seconds + extra_seconds) / max(tally.pairs, 1))
+    return report, all_curve
+
+
+def _run(suite: str, jobs, methods: dict[str, Method], held_out: set[str], prep_seconds: Callable[[], float],
+         report: Callable[[str], None] | None) -> BenchResult:
+    """jobs: iterable of (category, source MatchInput, target MatchInput, scorer(t2s) -> errors)."""
+    tallies = {name: _Tally() for name in methods}
+    for category, label, src, tgt, scorer in jobs:
+        for name, method in methods.items():
+            if report:
+                report(f"{category}: {label} [{name}]")
+            t0 = time.perf_counter()
+            t2s = method(src, tgt)
+            tallies[name].add(category, scorer(t2s), time.perf_counter() - t0)
+    shared = prep_seconds()  # per-mesh preparation, shared by every method that uses MatchInputs
+    reports, curves = {}, {}
+    for name, tally in tallies.items():
+        extra = 0.0 if name == "pyfm" else shared  # pyFM builds its own bases inside its time
+        reports[name], curves[name] = _summarise(tally, held_out, extra)
+    return BenchResult(BenchReport(suite=suite, methods=reports), curves, held_out)
+
+
+class _Prepared:
+    """MatchInputs made once per mesh and reused across its pairs and methods; timed."""
+
+    def __init__(self, config: MatchConfig):
+        self.config = config
+        self.cache: dict[str, MatchInput] = {}
+        self.seconds = 0.0
+
+    def get(self, key: str, load) -> MatchInput:
+        if key not in self.cache:
+            t0 = time.perf_counter()
+            self.cache[key] = prepare_input(load(), self.config)
+            self.seconds += time.perf_counter() - t0
+        return self.cache[key]
+
+
+def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, Method], categories: list[str] | None = None,
+                max_instances: int | None = None, report: Callable[[str], None] | None = None) -> BenchResult:
+    by_cat = dataset.categories("test")
+    if categories:
+        missing = [c for c in categories if c not in by_cat]
+        if missing:
+            raise ValueError(f"no test instances for: {', '.join(missing)}")
+        by_cat = {c: by_cat[c] for c in categories}
+    if max_instances:
+        by_cat = {c: v[:max_instances] for c, v in by_cat.items()}
+    held_out = dataset.held_out() & set(by_cat)
+    prepared = _Prepared(MatchConfig(vertices=None))  # simple_mesh is already the remesh
+    group_dist: dict[str, np.ndarray] = {}
+
+    def jobs():
+        for cat, instances in by_cat.items():
+            for a in instances:
+                for b in instances:
+                    src = prepared.get(a.id, lambda: a.simple_mesh)
+                    tgt = prepared.get(b.id, lambda: b.simple_mesh)
+                    if a.id not in group_dist:
+                        group_dist[a.id] = distance_to_groups(a.simple_mesh.vertices, a.simple_mesh.faces, a.groups)
+                    yield cat, f"{a.name} -> {b.name}", src, tgt, _semantic_scorer(a, b, group_dist[a.id])
+
+    return _run(suite, jobs(), methods, held_out, lambda: prepared.seconds, report)
+
+
+def _semantic_scorer(a: Instance, b: Instance, dist: np.ndarray):
+    if len(a.groups) != len(b.groups):
+        raise ValueError(f"{a.id} has {len(a.groups)} groups but {b.id} has {len(b.groups)}")
+    return lambda t2s: semantic_errors(a.simple_mesh.vertices, a.simple_mesh.faces, a.groups, b.labels, t2s, dist)
+
+
+def run_pairs(pairs_file: str | Path, methods: dict[str, Method], report: Callable[[str], None] | None = None) -> BenchResult:
+    specs = read_pairs(pairs_file)
+    prepared = _Prepared(MatchConfig())
+    meshes: dict[Path, object] = {}
+
+    def mesh(path: Path):
+        if path not in meshes:
+            meshes[path] = load_mesh(path)
+        return meshes[path]
+
+    def jobs():
+        for spec in specs:
+            source, target = mesh(spec.source), mesh(spec.target)
+            src_rows, tgt_rows = ground_truth_rows(spec, source.n_vertices, target.n_vertices)
+            if len(src_rows) > MAX_GT_ROWS:
+                keep = np.linspace(0, len(src_rows) - 1, MAX_GT_ROWS).astype(int)
+                src_rows, tgt_rows = src_rows[keep], tgt_rows[keep]
+            src = prepared.get(str(spec.source), lambda: source)
+            tgt = prepared.get(str(spec.target), lambda: target)
+
+            def scorer(t2s, source=source, src_rows=src_rows, tgt_rows=tgt_rows):
+                return geodesic_errors(source.vertices, source.faces, t2s[tgt_rows], src_rows)
+
+            yield spec.name, f"{spec.source.name} -> {spec.target.name}", src, tgt, scorer
+
+    return _run("pairs", jobs(), methods, set(), lambda: prepared.seconds, report)
+
