@@ -43,9 +43,10 @@ class FmapConfig(BaseModel):
     beta: float = Field(1e-4, ge=0, description="descriptor commutativity")
     entropy: float = Field(1e-5, ge=0, description="entropy of the clamped soft map")
     sum_to_one: float = Field(1e-3, ge=0, description="row sums 1, column sums n_N/n_M")
-    # 512: on the synthetic mugs 256 samples lost 0.27 AUC against the exact entropy, 512 matched it
+    # 384: on the synthetic quick categories 256 samples lost 0.3 AUC on mugs against the exact
+    # entropy; 384 and 512 stayed within the pair-to-pair noise of it (see benchmarks/RESULTS.md)
     entropy_samples: int | None = Field(
-        512, ge=16, description="rows and columns of Pi sampled for the entropy; None = all of Pi"
+        384, ge=16, description="rows and columns of Pi sampled for the entropy; None = all of Pi"
     )
     entropy_dtype: Literal["float32", "float64"] = Field(
         "float32", description="precision of the sampled Pi block (float32: ~3.4x faster, sums kept in float64)"
