@@ -72,7 +72,9 @@ def ground_truth_rows(spec: PairSpec, n_source: int, n_target: int) -> tuple[np.
     src = np.arange(n_source) if spec.source_gt is None else read_vertex_list(spec.source_gt)
     tgt = np.arange(n_target) if spec.target_gt is None else read_vertex_list(spec.target_gt)
     if len(src) != len(tgt):
-        raise InputError(spec.target_gt or spec.source_gt, f"{len(tgt)} target rows but {len(src)} source rows")
+        where = spec.target_gt or spec.source_gt or spec.target
+        raise InputError(where, f"{len(tgt)} target ground-truth rows but {len(src)} source rows"
+                                + (" ('-' needs meshes with the same vertex count)" if where == spec.target else ""))
     if src.max() >= n_source:
         raise InputError(spec.source_gt or spec.source, f"vertex index {src.max()} beyond the source's {n_source} vertices")
     if tgt.max() >= n_target:

@@ -55,8 +55,9 @@ def _by_part(coords: PartCoords, names: list[str]) -> np.ndarray:
 
 
 def _mix(a, b, w) -> np.ndarray:
+    """Per-point blend of colours a and b ((N, 3) or (3,)) by weights w (N,) in [0, 1]."""
     w = np.clip(w, 0, 1)[:, None]
-    return np.asarray(a)[None, :] * (1 - w) + np.asarray(b)[None, :] * w if np.ndim(a) == 1 else a * (1 - w) + b * w
+    return np.asarray(a) * (1 - w) + np.asarray(b) * w
 
 
 def _paint(n: int, rgb) -> np.ndarray:
@@ -135,12 +136,12 @@ def apple(rng):
 
 def pear(rng):
     R1, R2, H = rng.uniform(0.38, 0.46), rng.uniform(0.18, 0.25), rng.uniform(1.0, 1.25)
-    waist = rng.uniform(0.55, 0.65)
+    rng.uniform(0.55, 0.65)  # an unused draw, kept so that generator v2's pears stay the same
 
     def profile(t):
         lower = R1 * np.sin(np.pi * np.clip(t / 0.75, 0, 1)) ** 0.55
         upper = R2 * np.sin(np.pi * np.clip((t - 0.35) / 0.65, 0, 1)) ** 0.6
-        return np.maximum(lower, upper) * np.where(t > waist, 1.0, 1.0)
+        return np.maximum(lower, upper)
 
     body = _revolved(rng, H, profile)
     body.axis[:, 0] += np.linspace(0, rng.uniform(-0.08, 0.08), len(body.axis)) ** 2  # lean
@@ -384,8 +385,9 @@ def chair(rng):
     if rng.uniform() < 0.5:  # stretchers between the legs: more holes
         for sy in (1, -1):
             a, b = legs[0 if sy > 0 else 1], legs[2 if sy > 0 else 3]
-            tubes.append(Tube("stretcher", segment(a.axis[0] * [1, 1, 0] + [0, 0, 0.3 * h] + a.axis[1] * [0, 0, 0],
-                                                   b.axis[0] * [1, 1, 0] + [0, 0, 0.3 * h]), constant(0.03)))
+            low = np.array([1.0, 1.0, 0.0])  # the legs' x, y at 30% of the seat height
+            tubes.append(Tube("stretcher", segment(a.axis[0] * low + [0, 0, 0.3 * h], b.axis[0] * low + [0, 0, 0.3 * h]),
+                              constant(0.03)))
     shape = ImplicitShape(tubes, blend=0.03)
     names = shape.names
     wood = _jitter(rng, [(0.55, 0.35, 0.2), (0.8, 0.65, 0.45), (0.2, 0.2, 0.22)][int(rng.integers(3))])
