@@ -115,3 +115,15 @@ def test_help_lists_only_working_commands():
     proc = run_cli("--help")
     assert proc.returncode == 0
     assert "match" in proc.stdout and "quickstart" in proc.stdout
+
+
+def test_outputs_get_the_usual_file_mode(pair, tmp_path):
+    import os
+    import stat
+
+    a, b = pair
+    out = tmp_path / "m.npz"
+    assert run_cli("match", a, b, "--out", out, "--vertices", 300).returncode == 0
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE(out.stat().st_mode) == 0o666 & ~mask
