@@ -83,9 +83,7 @@ def banana(rng):
     base = _jitter(rng, (0.95, 0.82, 0.2))
     phase = rng.uniform(0, 6, 3)
 
-    def groups(c):
-        g = _bands(c.t, [0.07, 0.3, 0.5, 0.7, 0.93])
-        return np.where(c.part == 1, 6, g)
+    groups = _bands_and_stem([0.07, 0.3, 0.5, 0.7, 0.93])
 
     def colors(c):
         col = _paint(len(c.t), base)
@@ -109,10 +107,12 @@ def _stem_on_top(top_z, length, radius=0.02, tilt=0.0):
     return Tube("stem", segment([0, 0, top_z - 0.05], [tilt, 0, top_z + length]), constant(radius))
 
 
-def _round_fruit_groups(edges):
+def _bands_and_stem(edges, stem_group: int | None = None):
+    """Bands along the body (part 0) at `edges`; every other part (stem, leaves) is one more group."""
+    stem = len(edges) + 1 if stem_group is None else stem_group
+
     def groups(c):
-        g = _bands(c.t, edges)
-        return np.where(c.part == 1, len(edges) + 1, g)
+        return np.where(c.part >= 1, stem, _bands(c.t, edges))
     return groups
 
 
@@ -131,7 +131,7 @@ def apple(rng):
         col[c.part == 1] = (0.35, 0.22, 0.1)
         return col
 
-    return Model(shape, _round_fruit_groups([0.12, 0.4, 0.65, 0.88]), colors)
+    return Model(shape, _bands_and_stem([0.12, 0.4, 0.65, 0.88]), colors)
 
 
 def pear(rng):
@@ -155,7 +155,7 @@ def pear(rng):
         col[c.part == 1] = (0.35, 0.22, 0.1)
         return col
 
-    return Model(shape, _round_fruit_groups([0.1, 0.35, 0.55, 0.8]), colors)
+    return Model(shape, _bands_and_stem([0.1, 0.35, 0.55, 0.8]), colors)
 
 
 def bell_pepper(rng):
@@ -171,7 +171,7 @@ def bell_pepper(rng):
         col[c.part == 1] = (0.25, 0.5, 0.15)
         return np.clip(col, 0, 1)
 
-    return Model(shape, _round_fruit_groups([0.1, 0.35, 0.6, 0.85]), colors)
+    return Model(shape, _bands_and_stem([0.1, 0.35, 0.6, 0.85]), colors)
 
 
 def carrot(rng):
@@ -185,9 +185,7 @@ def carrot(rng):
     shape = ImplicitShape([body, *leaves], blend=0.025)
     base = _jitter(rng, (0.95, 0.5, 0.1))
 
-    def groups(c):
-        g = _bands(c.t, [0.1, 0.35, 0.6, 0.85])
-        return np.where(c.part >= 1, 5, g)
+    groups = _bands_and_stem([0.1, 0.35, 0.6, 0.85])  # leaves: the last group
 
     def colors(c):
         col = _paint(len(c.t), base)
@@ -231,9 +229,7 @@ def cucumber(rng):
     base = _jitter(rng, (0.15, 0.45, 0.12), 0.05)
     phase = rng.uniform(0, 6, 3)
 
-    def groups(c):
-        g = _bands(c.t, [0.1, 0.32, 0.55, 0.78, 0.92])
-        return np.where(c.part == 1, 5, g)
+    groups = _bands_and_stem([0.1, 0.32, 0.55, 0.78, 0.92], stem_group=5)  # the stem is part of the stem end
 
     def colors(c):
         col = _paint(len(c.t), base)
