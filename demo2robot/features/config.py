@@ -1,0 +1,34 @@
+"""What features the matcher uses, as one pydantic model the CLI, bench and recipes fill."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from demo2robot.features.upsample import Upsampler
+
+FeatureKind = Literal["auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric"]
+FEATURE_KINDS: tuple[str, ...] = ("auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric")
+GEOMETRIC_KINDS = ("hks", "wks", "geometric")
+
+
+class RenderConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    views: int = Field(5, ge=1, description="3 lateral + top + bottom (the paper's); fewer: lateral only")
+    resolution: int = Field(384, ge=32, description="pixels per side (384 default, 512 optional)")
+    distance: float = Field(2.2, gt=1.0, description="camera distance in bounding radii")
+    upsample: Upsampler = "bilinear"
+
+
+class FeatureConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    kind: FeatureKind = "auto"
+    dinov2_size: Literal["small", "base", "large"] = "base"
+    weights: str | None = Field(None, description="DINOv2 folder (else $DEMO2ROBOT_DINOV2, else the HF cache)")
+    checkpoint: str | None = Field(None, description="refiner checkpoint; None: the one shipped for the backbone")
+    refine: bool = Field(True, description="False: lifted features straight into the functional map")
+    render: RenderConfig = RenderConfig()
+    descriptors_per_type: int = Field(16, ge=1, description="HKS times / WKS energies (geometric kinds)")

@@ -1,0 +1,130 @@
+"""Per-vertex features of a prepared mesh: render -> backbone -> lift -> refine (or HKS/WKS).
+
+`resolve_features` turns a FeatureConfig into a loaded Extractor once (backbone weights and the
+refiner checkpoint are read a single time per process); `Extractor.features` then runs the
+stages on one mesh and records their timings.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from pydantic import BaseModel
+
+from demo2robot.errors import InputError
+from demo2robot.features.backbones.base import OFFLINE_DEFAULT, Backbone, make_backbone
+from demo2robot.features.config import GEOMETRIC_KINDS, FeatureConfig, RenderConfig
+from demo2robot.features.lifting import Lifted, lift_features
+from demo2robot.features.render import View, cameras_for, render_views, view_directions
+from demo2robot.geometry.descriptors import area_normalise, geometric_features
+from demo2robot.geometry.gradients import tangent_gradients
+from demo2robot.geometry.mesh import Mesh
+from demo2robot.geometry.spectral import SpectralBasis
+from demo2robot.refine.checkpoint import load_checkpoint, shipped_checkpoint
+from demo2robot.refine.diffusionnet import MeshOperators
+from demo2robot.refine.model import Refiner, refiner_inputs
+
+log = logging.getLogger("demo2robot")
+Timer = Callable[[str], object]  # stage name -> context manager
+
+
+class FeaturesUsed(BaseModel):
+    """What produced the features, for logs, --json and checkpoints."""
+
+    kind: str
+    backbone: str | None = None
+    refiner: str | None = None  # checkpoint file name; None: lifted features used directly
+    upsample: str | None = None
+    views: int | None = None
+    resolution: int | None = None
+
+
+@dataclass
+class Extractor:
+    config: FeatureConfig
+    used: FeaturesUsed
+    backbone: Backbone | None = None
+    refiner: Refiner | None = None
+
+    def features(self, basis: SpectralBasis, vertices: np.ndarray, faces: np.ndarray, appearance: Mesh | None,
+                 timed: Timer, directions: np.ndarray | None = None) -> np.ndarray:
+        """(n, d) features for the remeshed vertices; `appearance` is the coloured mesh in the same frame."""
+        if self.backbone is None:
+            with timed("descriptors"):
+                return geometric_features(basis, self.config.kind, self.config.descriptors_per_type)
+        lifted = self.lift(vertices, appearance, timed, directions)
+        with timed("refine"):
+            if self.refiner is None:
+                return fmap_scaled(lifted.features, basis.mass)
+            inputs = refiner_inputs(lifted.features, basis, vertices, self.refiner.config)
+            grads = tangent_gradients(vertices, faces)
+            ops = MeshOperators.build(basis.evals, basis.evecs, basis.mass, grads.grad_x, grads.grad_y)
+            return fmap_scaled(self.refiner.features(inputs, ops), basis.mass)
+
+    def lift(self, vertices: np.ndarray, appearance: Mesh | None, timed: Timer, directions: np.ndarray | None = None) -> Lifted:
+        rc = self.config.render
+        with timed("render"):
+            views = render(appearance, rc, directions)
+        with timed("backbone"):
+            maps = self.backbone(np.stack([v.image for v in views]), np.stack([v.mask for v in views]))
+        with timed("lift"):
+            return lift_features(views, maps, vertices, rc.upsample)
+
+
+def render(mesh: Mesh, config: RenderConfig, directions: np.ndarray | None = None) -> list[View]:
+    if mesh.vertex_colors is None and mesh.texture is None:
+        log.warning("%s has no texture or vertex colours: features come from shading only", mesh.name or "a mesh")
+    dirs = view_directions(config.views) if directions is None else directions
+    return render_views(mesh, cameras_for(mesh.vertices, dirs, config.resolution, config.distance))
+
+
+FMAP_CHANNEL_BUDGET = 32  # total squared norm of the features, that of the 32 HKS + WKS columns
+
+
+def fmap_scaled(features: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """Unit-norm columns scaled so their squared norms sum to FMAP_CHANNEL_BUDGET: the solver's
+    weights (the paper's) then balance the descriptor term against the others the same way
+    whatever the feature width."""
+    f = area_normalise(features.astype(np.float64), mass)
+    return f * np.sqrt(FMAP_CHANNEL_BUDGET / f.shape[1])
+
+
+def resolve_features(config: FeatureConfig) -> Extractor:
+    return _resolve(config.model_dump_json())
+
+
+@lru_cache(maxsize=4)
+def _resolve(config_json: str) -> Extractor:
+    config = FeatureConfig.model_validate_json(config_json)
+    kind = config.kind
+    if kind in GEOMETRIC_KINDS:
+        used = FeaturesUsed(kind=kind)
+        log.info("features: %s (spectral shape descriptors, no rendering)", kind)
+        return Extractor(config, used)
+    if kind == "auto":
+        from demo2robot.features.backbones.dinov2 import available
+
+        kind = "dinov2" if available(config.dinov2_size, config.weights) else OFFLINE_DEFAULT
+    name = f"dinov2-{config.dinov2_size}" if kind == "dinov2" else kind
+    backbone = make_backbone(name, config.weights)
+    refiner, ckpt = None, None
+    if config.refine:
+        ckpt = Path(config.checkpoint) if config.checkpoint else shipped_checkpoint(name)
+        if ckpt is None:
+            log.warning("no refiner checkpoint ships for backbone %s: lifted features go straight into the "
+                        "functional map (train one with `demo2robot train --backbone %s`)", name, name)
+        else:
+            refiner, _ = load_checkpoint(ckpt, backbone=name)
+            if refiner.config.feature_dim != backbone.dim:
+                raise InputError(ckpt, f"checkpoint expects {refiner.config.feature_dim}-d features, backbone {name} gives {backbone.dim}")
+    rc = config.render
+    used = FeaturesUsed(kind=kind, backbone=name, refiner=ckpt.name if refiner is not None else None,
+                        upsample=rc.upsample, views=rc.views, resolution=rc.resolution)
+    log.info("features: backbone %s, %d views at %d px, %s upsampling, refiner %s", name, rc.views, rc.resolution,
+             rc.upsample, used.refiner or "none (lifted features used directly)")
+    return Extractor(config, used, backbone, refiner)
