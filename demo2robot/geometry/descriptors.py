@@ -41,3 +41,24 @@ def area_normalise(descriptors: np.ndarray, mass: np.ndarray) -> np.ndarray:
     """Scale each column to unit L2 norm under the surface measure (sqrt(f^T M f) = 1)."""
     norms = np.sqrt(np.einsum("n,nd->d", mass, descriptors**2))
     return descriptors / np.maximum(norms, 1e-30)[None, :]
+
+
+def positional_encoding(points: np.ndarray, n_frequencies: int = 6, scale: float = 1.0) -> np.ndarray:
+    """NeRF's sinusoidal encoding (Mildenhall et al. 2020): sin and cos of 2^l pi x / scale per axis,
+    l = 0..L-1, (n, 6L). `scale` maps the object into about [-1, 1]."""
+    x = points / scale
+    freqs = (2.0 ** np.arange(n_frequencies)) * np.pi
+    ang = x[:, :, None] * freqs[None, None, :]  # (n, 3, L)
+    return np.concatenate([np.sin(ang), np.cos(ang)], axis=2).reshape(len(points), -1)
+
+
+def geometric_features(basis: SpectralBasis, kind: str = "geometric", n_per_type: int = 16) -> np.ndarray:
+    """HKS, WKS, or both ('geometric'), each column unit-norm under the surface measure."""
+    parts = []
+    if kind in ("hks", "geometric"):
+        parts.append(hks(basis, n_per_type))
+    if kind in ("wks", "geometric"):
+        parts.append(wks(basis, n_per_type))
+    if not parts:
+        raise ValueError(f"unknown geometric feature kind '{kind}' (expected hks, wks or geometric)")
+    return area_normalise(np.concatenate(parts, axis=1), basis.mass)

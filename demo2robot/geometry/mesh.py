@@ -111,10 +111,10 @@ def remove_degenerate_faces(mesh: Mesh, rel_eps: float = 1e-12) -> Mesh:
     distinct = (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 0] != f[:, 2])
     diag = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) or 1.0
     keep = distinct & (mesh.face_areas() > rel_eps * diag * diag)
-    return _keep_faces(mesh, keep)
+    return keep_faces(mesh, keep)
 
 
-def _keep_faces(mesh: Mesh, keep: np.ndarray) -> Mesh:
+def keep_faces(mesh: Mesh, keep: np.ndarray) -> Mesh:
     texture = mesh.texture
     if texture is not None:
         texture = replace(texture, corner_uv=texture.corner_uv[keep])
@@ -145,7 +145,7 @@ def largest_component(mesh: Mesh) -> Mesh:
         return mesh
     face_label = labels[mesh.faces[:, 0]]
     area_per = np.bincount(face_label, weights=mesh.face_areas(), minlength=count)
-    return _keep_faces(mesh, face_label == int(np.argmax(area_per)))
+    return keep_faces(mesh, face_label == int(np.argmax(area_per)))
 
 
 def clean(mesh: Mesh) -> Mesh:

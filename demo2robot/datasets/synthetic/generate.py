@@ -114,6 +114,7 @@ def generate_dataset(
     held_out_instances: int = 6,
     seed: int = 0,
     progress: Callable[[str], None] | None = None,
+    split_rule: Callable[[int, bool], tuple[int, int, int]] | None = None,
 ) -> Path:
     """Write the categories into `root`; a category folder appears only when complete."""
     root = Path(root)
@@ -139,7 +140,7 @@ def generate_dataset(
             (staging / ".complete").write_text(expected)
             shutil.rmtree(final, ignore_errors=True)
             staging.rename(final)
-        train, val, test = split_counts(n, cat.held_out)
+        train, val, test = (split_rule or split_counts)(n, cat.held_out)
         ids = [f"{name}/{name}_{i:03d}" for i in range(n)]
         splits["train"] += ids[:train]
         splits["val"] += ids[train:train + val]

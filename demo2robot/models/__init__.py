@@ -1,0 +1,1 @@
+"""Shipped refiner checkpoints (refiner-<backbone>.pt), made by `demo2robot train` (see README)."""

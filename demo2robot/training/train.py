@@ -1,0 +1,238 @@
+"""Training the refiner: semantic-distance loss + preservation loss, Adam, validation AUC per epoch.
+
+Augmented variants of every training instance are drawn once before the first step (rendering,
+remeshing and operators cost ~1 s a sample on a CPU, the refiner step much less), then each
+epoch visits them all in category-paired batches: two samples of one category per pair, vertex
+pairs drawn within each and across the two, D_semantic across meshes taken from the second
+mesh's groups (the appendix's definition).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+import torch
+from pydantic import BaseModel, ConfigDict, Field
+
+from demo2robot.datasets.densecorr3d import DenseCorr3D, Instance
+from demo2robot.evaluation.bench import semantic_scorer
+from demo2robot.evaluation.metrics import auc as auc_of
+from demo2robot.evaluation.metrics import distance_to_groups
+from demo2robot.features.config import FeatureConfig, RenderConfig
+from demo2robot.features.extract import Extractor, FeaturesUsed, fmap_scaled
+from demo2robot.features.backbones.base import make_backbone
+from demo2robot.matching.fmap import entropy_samples_of
+from demo2robot.matching.matcher import MatchConfig, MatchInput, match_inputs
+from demo2robot.refine.checkpoint import save_checkpoint
+from demo2robot.refine.model import Refiner, RefinerConfig
+from demo2robot.training.losses import pair_distances, preservation_loss, semantic_distance_loss
+from demo2robot.training.samples import Augmentation, Sample, make_sample
+
+
+class TrainConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    backbone: str = "colour"
+    weights: str | None = Field(None, description="DINOv2 folder for dinov2 backbones")
+    width: int = Field(256, ge=8)
+    blocks: int = Field(4, ge=1)
+    out_dim: int = Field(512, ge=2)
+    hks: int = Field(16, ge=0)
+    # 0, not the paper's 6: our meshes come in arbitrary poses, and with the xyz encoding the refiner
+    # learned pose-specific cues (validation AUC 0.78 with 6 octaves vs 0.91 without, 4-category run)
+    posenc_frequencies: int = Field(0, ge=0)
+    epochs: int = Field(8, ge=1)
+    variants: int = Field(2, ge=1, description="augmented samples drawn per training instance")
+    batch: int = Field(8, ge=2, description="meshes per step (pairs of one category)")
+    lr: float = Field(1e-3, gt=0)
+    pairs: int = Field(4096, ge=16, description="vertex pairs per mesh pair and kind (within a, within b, across)")
+    # 0.1 on the per-channel RMS: at 1 the reconstruction dominated and the semantic loss rose
+    preservation: float = Field(0.1, ge=0, description="weight of the preservation loss (0: the ablation)")
+    seed: int = 0
+    vertices_min: int = Field(500, ge=100)
+    vertices_max: int = Field(2500, ge=100)
+    slice_probability: float = Field(0.5, ge=0, le=1)
+    rotate: bool = True
+    render: RenderConfig = RenderConfig()
+
+    def refiner_config(self, feature_dim: int) -> RefinerConfig:
+        return RefinerConfig(backbone=self.backbone, feature_dim=feature_dim, hks=self.hks,
+                             posenc_frequencies=self.posenc_frequencies, width=self.width, blocks=self.blocks,
+                             out_dim=self.out_dim)
+
+
+@dataclass
+class EpochLog:
+    epoch: int
+    semantic: float
+    preservation: float
+    val_auc: float
+    seconds: float
+
+
+@dataclass
+class TrainResult:
+    model: Refiner
+    epochs: list[EpochLog] = field(default_factory=list)
+    best_epoch: int = 0
+
+
+Report = Callable[[str, int, int], None]  # (what, done, total)
+
+
+def lifting_extractor(config: TrainConfig) -> Extractor:
+    backbone = make_backbone(config.backbone, config.weights)
+    fc = FeatureConfig(kind="colour", render=config.render)  # kind only labels the lifting config here
+    return Extractor(fc, FeaturesUsed(kind=config.backbone, backbone=backbone.name), backbone)
+
+
+def build_pool(instances: list[Instance], config: TrainConfig, extractor: Extractor, report: Report | None) -> list[Sample]:
+    aug = Augmentation(config.rotate, config.slice_probability, (config.vertices_min, config.vertices_max))
+    rng = np.random.default_rng(config.seed)
+    pool = []
+    total = len(instances) * config.variants
+    for inst in instances:
+        for _ in range(config.variants):
+            if report:
+                report(f"augmenting {inst.id}", len(pool), total)
+            pool.append(make_sample(inst, extractor, rng, aug))
+    return pool
+
+
+def standardise(model: Refiner, pool: list[Sample]) -> None:
+    x = np.concatenate([s.inputs[s.seen] for s in pool])
+    model.input_mean.copy_(torch.from_numpy(x.mean(0)))
+    model.input_std.copy_(torch.from_numpy(np.maximum(x.std(0), 1e-3)))
+
+
+def pair_loss(model: Refiner, a: Sample, b: Sample, config: TrainConfig, gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+    fa = model(torch.from_numpy(a.inputs), a.ops)
+    fb = model(torch.from_numpy(b.inputs), b.ops)
+    la, lb = torch.from_numpy(a.labels), torch.from_numpy(b.labels)
+    va, vb = torch.nonzero(la >= 0)[:, 0], torch.nonzero(lb >= 0)[:, 0]
+    P = config.pairs
+
+    def draw(valid):
+        return valid[torch.randint(len(valid), (P,), generator=gen)]
+
+    i1, j1, i2, j2, i3, j3 = draw(va), draw(va), draw(vb), draw(vb), draw(va), draw(vb)
+    Da, Db = torch.from_numpy(a.group_distances).float(), torch.from_numpy(b.group_distances).float()
+    feat = torch.cat([pair_distances(fa, fa, i1, j1), pair_distances(fb, fb, i2, j2), pair_distances(fa, fb, i3, j3)])
+    sem = torch.cat([Da[la[i1], la[j1]], Db[lb[i2], lb[j2]], Db[la[i3], lb[j3]]])
+    ok = torch.isfinite(sem)
+    semantic = semantic_distance_loss(feat[ok], sem[ok])
+    C = model.config.feature_dim
+    pres = torch.zeros(())
+    if config.preservation > 0:
+        for s, f in ((a, fa), (b, fb)):
+            target = (torch.from_numpy(s.lifted) - model.input_mean[:C]) / model.input_std[:C]
+            pres = pres + 0.5 * preservation_loss(target, model.back_projection(f), torch.from_numpy(s.seen))
+    return semantic, pres
+
+
+def batches(pool: list[Sample], batch: int, rng: np.random.Generator) -> list[list[tuple[int, int]]]:
+    """One epoch: every sample once as the first of a same-category pair, in shuffled batches."""
+    by_cat: dict[str, list[int]] = {}
+    for i, s in enumerate(pool):
+        by_cat.setdefault(s.category, []).append(i)
+    pairs = []
+    for i in rng.permutation(len(pool)):
+        mates = [j for j in by_cat[pool[i].category] if pool[j].instance != pool[i].instance] or by_cat[pool[i].category]
+        pairs.append((int(i), int(rng.choice(mates))))
+    per = max(1, batch // 2)
+    return [pairs[k:k + per] for k in range(0, len(pairs), per)]
+
+
+class Validator:
+    """Validation AUC with the bench's own scoring: ordered pairs within each category's val instances."""
+
+    def __init__(self, instances: list[Instance], extractor: Extractor, model_config: RefinerConfig):
+        self.samples = [make_sample(i, extractor, None).with_inputs(model_config) for i in instances]
+        self.instances = instances
+        self.dists = {i.id: distance_to_groups(i.simple_mesh.vertices, i.simple_mesh.faces, i.groups) for i in instances}
+        # features are supplied, not computed; k = 10 without ZoomOut: cheaper, and it is the
+        # criterion the shipped checkpoint's best epoch was chosen by
+        self.config = MatchConfig(vertices=None, features="geometric", zoomout=None)
+
+    def __call__(self, model: Refiner) -> float:
+        if not self.samples:
+            return float("nan")
+        inputs = []
+        for s in self.samples:
+            f = fmap_scaled(model.features(s.inputs, s.ops), s.basis.mass)
+            inputs.append(MatchInput(s.prepared, s.basis, f, entropy_samples_of(s.vertices, self.config.fmap),
+                                     FeaturesUsed(kind="validation")))
+        by_cat: dict[str, list[int]] = {}
+        for k, inst in enumerate(self.instances):
+            by_cat.setdefault(inst.category, []).append(k)
+        scores = []
+        for members in by_cat.values():
+            curves = []
+            for a in members:
+                for b in members:
+                    t2s = match_inputs(inputs[a], inputs[b], self.config).target_to_source
+                    ia, ib = self.instances[a], self.instances[b]
+                    curves.append(auc_of(semantic_scorer(ia, ib, self.dists[ia.id])(t2s)))
+            scores.append(float(np.mean(curves)))
+        return float(np.mean(scores))
+
+
+def train(dataset: DenseCorr3D, config: TrainConfig, report: Report | None = None,
+          epoch_done: Callable[[EpochLog], None] | None = None) -> TrainResult:
+    torch.manual_seed(config.seed)
+    gen = torch.Generator().manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed + 1)
+    train_set = dataset.split("train")
+    if not train_set:
+        raise ValueError(f"{dataset.root} has no training instances (train_files.txt)")
+    extractor = lifting_extractor(config)
+    model = Refiner(config.refiner_config(extractor.backbone.dim))
+    pool = [s.with_inputs(model.config) for s in build_pool(train_set, config, extractor, report)]
+    standardise(model, pool)
+    validator = Validator(dataset.split("val"), extractor, model.config)
+    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    result = TrainResult(model)
+    best, best_state = -np.inf, None
+    for epoch in range(1, config.epochs + 1):
+        t0 = time.perf_counter()
+        model.train()
+        sem_sum, pres_sum, n = 0.0, 0.0, 0
+        plan = batches(pool, config.batch, rng)
+        for step, group in enumerate(plan):
+            opt.zero_grad()
+            loss = torch.zeros(())
+            for i, j in group:
+                sem, pres = pair_loss(model, pool[i], pool[j], config, gen)
+                loss = loss + (sem + config.preservation * pres) / len(group)
+                sem_sum, pres_sum, n = sem_sum + sem.item(), pres_sum + pres.item(), n + 1
+            loss.backward()
+            opt.step()
+            if report:
+                report(f"epoch {epoch}/{config.epochs} semantic {sem_sum / n:.3f} preservation {pres_sum / n:.3f}",
+                       step + 1, len(plan))
+        val = validator(model)
+        log = EpochLog(epoch, sem_sum / n, pres_sum / n, val, time.perf_counter() - t0)
+        result.epochs.append(log)
+        if epoch_done:
+            epoch_done(log)
+        if not np.isfinite(val) or val > best:
+            best, result.best_epoch = (val if np.isfinite(val) else best), epoch
+            best_state = {k: v.clone() for k, v in model.state_dict().items()}
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    return result
+
+
+def describe(dataset: DenseCorr3D, config: TrainConfig) -> str:
+    """What the checkpoint was trained on, hashed into it: the data's identity and the recipe."""
+    ids = ",".join(sorted(i.id for i in dataset.split("train")))
+    return f"data={dataset.root.name} train=[{ids}] config={config.model_dump_json()}"
+
+
+def save(result: TrainResult, path, dataset: DenseCorr3D, config: TrainConfig) -> None:
+    training = {"epochs": [vars(e) for e in result.epochs], "best_epoch": result.best_epoch,
+                "config": config.model_dump()}
+    save_checkpoint(result.model, path, describe(dataset, config), training)
