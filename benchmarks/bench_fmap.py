@@ -22,7 +22,7 @@ from demo2robot.datasets.samples import blob_creature, correspondence_by_directi
 from demo2robot.evaluation.metrics import geodesic_errors
 from demo2robot.geometry.prepare import prepare_mesh
 from demo2robot.geometry.spectral import spectral_basis
-from demo2robot.matching.features import geometric_features
+from demo2robot.geometry.descriptors import geometric_features
 from demo2robot.matching.fmap import FmapConfig, entropy_samples_of, fit_functional_map
 from demo2robot.matching.pointwise import spectral_nn
 

@@ -26,7 +26,20 @@ app.add_typer(dataset_app, name="dataset")
 err = Console(stderr=True)
 
 
+def setup_logging() -> None:
+    """The pipeline's log lines (which backbone, which checkpoint, fallbacks) on stderr."""
+    import logging
+
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("demo2robot: %(levelname)s: %(message)s"))
+    log = logging.getLogger("demo2robot")
+    log.handlers[:] = [handler]
+    log.setLevel(logging.INFO)
+    log.propagate = False
+
+
 def main() -> None:
+    setup_logging()
     try:
         app()
     except InputError as exc:  # bad input: one line, exit 2, no traceback
@@ -69,25 +82,52 @@ def _check_output(path: Path, suffix: str) -> None:
         raise InputError(path, "is a directory; give a file name")
 
 
+def feature_config(features: str, weights: Optional[Path], checkpoint: Optional[Path], no_refiner: bool,
+                   upsample: str, views: int, resolution: int, dinov2_size: str):
+    from demo2robot.features.config import FEATURE_KINDS, FeatureConfig, RenderConfig
+
+    if features not in FEATURE_KINDS:
+        raise InputError(None, f"--features must be one of {', '.join(FEATURE_KINDS)} (got '{features}')")
+    if upsample not in ("bilinear", "jbu"):
+        raise InputError(None, f"--upsample must be bilinear or jbu (got '{upsample}')")
+    if dinov2_size not in ("small", "base", "large"):
+        raise InputError(None, f"--dinov2-size must be small, base or large (got '{dinov2_size}')")
+    if views < 1 or resolution < 32:
+        raise InputError(None, "--views must be at least 1 and --resolution at least 32")
+    return FeatureConfig(kind=features, dinov2_size=dinov2_size, weights=str(weights) if weights else None,
+                         checkpoint=str(checkpoint) if checkpoint else None, refine=not no_refiner,
+                         render=RenderConfig(views=views, resolution=resolution, upsample=upsample))
+
+
+FEATURES_HELP = ("auto (dinov2 when its weights are local, else colour) | colour (offline default) | randconv | "
+                 "dinov2 | geometric (HKS + WKS) | hks | wks")
+
+
 @app.command()
 def match(
     source: Path = typer.Argument(..., help="source (template) mesh: OBJ, PLY, OFF, STL, GLB"),
     target: Path = typer.Argument(..., help="target mesh"),
     out: Path = typer.Option(..., "--out", "-o", help="map file to write (.npz)"),
-    features: str = typer.Option("geometric", help="hks | wks | geometric (HKS + WKS)"),
+    features: str = typer.Option("auto", help=FEATURES_HELP),
+    weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder (else $DEMO2ROBOT_DINOV2, else the HF cache)"),
+    dinov2_size: str = typer.Option("base", help="small | base | large"),
+    checkpoint: Optional[Path] = typer.Option(None, help="refiner checkpoint (default: the one shipped for the backbone)"),
+    no_refiner: bool = typer.Option(False, "--no-refiner", help="lifted 2D features straight into the functional map"),
+    upsample: str = typer.Option("bilinear", help="feature upsampling: bilinear | jbu (joint bilateral, RGB-guided)"),
+    views: int = typer.Option(5, help="rendered views (3 lateral + top + bottom)"),
+    resolution: int = typer.Option(384, help="render size in pixels (384; 512 optional)"),
+    keypoints: Optional[Path] = typer.Option(None, help="JSON of source keypoints to transfer (points or vertex ids)"),
     vertices: int = typer.Option(2000, help="remeshing target vertex count (the paper's 2000); 0 = no remeshing"),
     p2p: str = typer.Option("nn", help="point map from the functional map: nn | argmax | hungarian"),
-    zoomout: int = typer.Option(0, help="refine with ZoomOut up to this many eigenfunctions (0 = off)"),
+    zoomout: int = typer.Option(50, help="refine the functional map with ZoomOut up to this many eigenfunctions (0 = off)"),
     picture: Optional[Path] = typer.Option(None, help="also write a correspondence picture (.png)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (timings, counts) on stdout, nothing else"),
 ) -> None:
     """Dense correspondence SOURCE -> TARGET, written as MAP.npz on the input meshes' vertices."""
     from demo2robot.matching.correspondence import Correspondence
-    from demo2robot.matching.features import FEATURE_KINDS
     from demo2robot.matching.matcher import MatchConfig, match_meshes
+    from demo2robot.matching.transfer import load_keypoints, transfer_keypoints
 
-    if features not in FEATURE_KINDS:
-        raise InputError(None, f"--features must be one of {', '.join(FEATURE_KINDS)} (got '{features}')")
     if p2p not in ("nn", "argmax", "hungarian"):
         raise InputError(None, f"--p2p must be nn, argmax or hungarian (got '{p2p}')")
     if vertices and vertices < 50:
@@ -95,17 +135,16 @@ def match(
     _check_output(out, ".npz")
     if picture is not None:
         _check_output(picture, ".png")
-    config = MatchConfig(vertices=vertices or None, features=features, p2p=p2p, zoomout=zoomout or None)
+    fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size)
+    config = MatchConfig(vertices=vertices or None, features=fc, p2p=p2p, zoomout=zoomout or None)
 
     t0 = time.perf_counter()
     src_mesh, tgt_mesh = _load(source), _load(target)
+    source_kp = load_keypoints(keypoints, src_mesh) if keypoints else None
     load_time = time.perf_counter() - t0
-    if not as_json:
-        kinds = {"hks": "HKS", "wks": "WKS", "geometric": "HKS + WKS"}[features]
-        err.print(f"features: {features} ({kinds} spectral descriptors, {config.descriptors_per_type} per type)")
-    with stage_progress(not as_json, 5) as report:
+    with stage_progress(not as_json, 8) as report:
         result = match_meshes(src_mesh, tgt_mesh, config, report)
-    Correspondence(result.target_to_source, result.source_to_target, result.C, features).save(out)
+    Correspondence(result.target_to_source, result.source_to_target, result.C, result.features.model_dump_json()).save(out)
     if picture is not None:
         from demo2robot.viz.correspondence import render_correspondence
 
@@ -114,7 +153,7 @@ def match(
     timings["total"] = load_time + result.timings["total"]
     summary = {
         "output": str(out),
-        "features": features,
+        "features": result.features.model_dump(),
         "timings": {k: round(v, 4) for k, v in timings.items()},
         "vertices": {
             "source_input": src_mesh.n_vertices,
@@ -124,6 +163,8 @@ def match(
         },
         "fmap": {"k": int(result.C.shape[0]), "iterations": result.fmap.iterations, "converged": result.fmap.converged},
     }
+    if source_kp is not None:
+        summary["keypoints"] = [k.model_dump() for k in transfer_keypoints(source_kp, result.source_to_target, src_mesh, tgt_mesh)]
     if picture is not None:
         summary["picture"] = str(picture)
     if as_json:
@@ -131,8 +172,111 @@ def match(
     else:
         err.print(f"map written to {out} ({summary['vertices']['target_input']} target vertices) "
                   f"in {timings['total']:.1f} s")
+        for kp in summary.get("keypoints", []):
+            err.print(f"keypoint {kp['name']}: source vertex {kp['source_vertex']} -> target vertex {kp['target_vertex']} "
+                      f"at {', '.join(f'{x:.4f}' for x in kp['target_point'])}")
         if picture is not None:
             err.print(f"picture written to {picture}")
+
+
+@app.command("color-transfer")
+def color_transfer(
+    source: Path = typer.Argument(..., help="coloured source mesh"),
+    target: Path = typer.Argument(..., help="target mesh (its colours, if any, are replaced)"),
+    out: Path = typer.Option(..., "--out", "-o", help="coloured simplified target (.ply)"),
+    png: Optional[Path] = typer.Option(None, "--png", help="also write source | coloured target side by side (.png)"),
+    features: str = typer.Option("auto", help=FEATURES_HELP),
+    weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder"),
+    checkpoint: Optional[Path] = typer.Option(None, help="refiner checkpoint"),
+    vertices: int = typer.Option(2000, help="remeshing target vertex count"),
+) -> None:
+    """Colour the simplified TARGET from SOURCE through the dense map (the paper's section 6.3)."""
+    from dataclasses import replace as dc_replace
+
+    from demo2robot.io.meshes import save_mesh
+    from demo2robot.matching.matcher import MatchConfig, match_meshes
+    from demo2robot.matching.transfer import transfer_colors
+
+    _check_output(out, ".ply")
+    if png is not None:
+        _check_output(png, ".png")
+    if vertices < 50:
+        raise InputError(None, f"--vertices must be at least 50 (got {vertices})")
+    fc = feature_config(features, weights, checkpoint, False, "bilinear", 5, 384, "base")
+    src_mesh, tgt_mesh = _load(source), _load(target)
+    if src_mesh.vertex_colors is None and src_mesh.texture is None:
+        raise InputError(source, "has no texture or vertex colours to transfer")
+    with stage_progress(True, 8) as report:
+        result = match_meshes(src_mesh, tgt_mesh, MatchConfig(vertices=vertices, features=fc), report)
+    simplified = result.target.mesh
+    simplified = dc_replace(simplified, vertices=result.target.transform.invert(simplified.vertices))  # back to input units
+    colored = transfer_colors(result.source.mesh.vertex_colors, simplified, result.remeshed_target_to_source)
+    save_mesh(colored, out)
+    typer.echo(f"coloured target: {out} ({colored.n_vertices} vertices, features {result.features.backbone or result.features.kind})")
+    if png is not None:
+        from demo2robot.viz.transfer import render_color_transfer
+
+        render_color_transfer(result.source.mesh, colored, png)
+        typer.echo(f"picture: {png}")
+
+
+@app.command()
+def train(
+    data: str = typer.Option("synthetic", help="'synthetic' (generated training set) or a DenseCorr3D folder"),
+    out: Path = typer.Option(..., "--out", "-o", help="checkpoint to write (.pt)"),
+    backbone: str = typer.Option("colour", help="2D backbone whose lifted features are refined"),
+    epochs: int = typer.Option(8, help="passes over the augmented training pool"),
+    variants: int = typer.Option(2, help="augmented samples per training instance"),
+    width: int = typer.Option(256, help="DiffusionNet width (the paper: 512)"),
+    blocks: int = typer.Option(4, help="DiffusionNet blocks"),
+    out_dim: int = typer.Option(512, help="output feature channels"),
+    preservation: float = typer.Option(0.1, help="preservation-loss weight (0: the ablation)"),
+    posenc: int = typer.Option(0, help="octaves of the xyz positional encoding in the input (the paper: 6)"),
+    instances: int = typer.Option(12, help="synthetic training instances per category (2 of them validate)"),
+    categories: Optional[str] = typer.Option(None, help="comma-separated synthetic categories (default: every non-held-out one)"),
+    weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder, for --backbone dinov2-*"),
+    seed: int = typer.Option(0, help="seed of the augmentation, batches and initial weights"),
+) -> None:
+    """Train the DiffusionNet refiner with the semantic-distance and preservation losses."""
+    from rich.progress import BarColumn, MofNCompleteColumn
+
+    from demo2robot.datasets.densecorr3d import DenseCorr3D
+    from demo2robot.training.data import synthetic_training_set
+    from demo2robot.training.train import TrainConfig, save
+    from demo2robot.training.train import train as run_training
+
+    _check_output(out, ".pt")
+    try:
+        config = TrainConfig(backbone=backbone, epochs=epochs, variants=variants, width=width, blocks=blocks,
+                             out_dim=out_dim, preservation=preservation, seed=seed, posenc_frequencies=posenc,
+                             weights=str(weights) if weights else None)
+    except ValueError as exc:
+        raise InputError(None, str(exc).splitlines()[-1].strip()) from None
+    with counter_progress("preparing data") as report:
+        try:
+            dataset = synthetic_training_set(instances, categories=_csv(categories), progress=lambda s: report(f"generating {s}")) \
+                if data == "synthetic" else DenseCorr3D(data)
+        except ValueError as exc:
+            raise InputError(None, str(exc)) from None
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), console=err, transient=True) as bar:
+        task = bar.add_task("starting", total=None)
+
+        def report(what: str, done: int, total: int) -> None:
+            bar.update(task, description=what, completed=done, total=total)
+
+        def epoch_done(log) -> None:
+            bar.console.print(f"epoch {log.epoch}: semantic {log.semantic:.4f}, preservation {log.preservation:.4f}, "
+                              f"validation AUC {log.val_auc:.4f} ({log.seconds:.0f} s)")
+
+        try:
+            result = run_training(dataset, config, report, epoch_done)
+        except ValueError as exc:
+            raise InputError(dataset.root, str(exc)) from None
+    save(result, out, dataset, config)
+    best = result.epochs[result.best_epoch - 1]
+    typer.echo(f"checkpoint: {out} (epoch {best.epoch} of {len(result.epochs)}, validation AUC {best.val_auc:.4f}, "
+               f"backbone {config.backbone})")
 
 
 @app.command()
@@ -159,18 +303,20 @@ def quickstart(
     src_path = save_mesh(source.mesh, out / "source.ply")
     tgt_path = save_mesh(target.mesh, out / "target.ply")
     err.print(f"sample shapes: {src_path} ({source.mesh.n_vertices} vertices), {tgt_path} ({target.mesh.n_vertices} vertices)")
-    err.print("features: geometric (HKS + WKS spectral descriptors)")
-    with stage_progress(True, 5) as report:
+    with stage_progress(True, 8) as report:
         result = match_meshes(source.mesh, target.mesh, MatchConfig(vertices=vertices), report)
-    map_path = Correspondence(result.target_to_source, result.source_to_target, result.C, "geometric").save(out / "map.npz")
+    used = result.features
+    label = f"{used.backbone} features, refiner {used.refiner or 'none'}" if used.backbone else f"{used.kind} features"
+    map_path = Correspondence(result.target_to_source, result.source_to_target, result.C, used.model_dump_json()).save(out / "map.npz")
     truth = correspondence_by_direction(source, target)
     sample = np.random.default_rng(0).choice(len(truth), size=min(500, len(truth)), replace=False)
     errors = geodesic_errors(source.mesh.vertices, source.mesh.faces, result.target_to_source[sample], truth[sample])
-    title = f"geometric features: mean geodesic error {errors.mean():.3f}, AUC {auc(errors):.3f}"
+    title = f"{label}: mean geodesic error {errors.mean():.3f}, AUC {auc(errors):.3f}"
     pic_path = render_correspondence(source.mesh, target.mesh, result.target_to_source, out / "correspondence.png", title)
     typer.echo(f"map:     {map_path}")
     typer.echo(f"picture: {pic_path}")
     typer.echo(f"meshes:  {src_path}, {tgt_path}")
+    typer.echo(f"features: {label}")
     typer.echo(f"quality against the generator's ground truth ({len(sample)} target vertices): "
                f"mean normalised geodesic error {errors.mean():.4f}, AUC@0.1 {auc(errors):.3f}")
     typer.echo(f"time: {result.timings['total']:.1f} s ({', '.join(f'{k} {v:.2f}' for k, v in result.timings.items() if k != 'total')})")
@@ -231,7 +377,12 @@ def bench(
     quick: bool = typer.Option(False, help="4 categories (1 held out), 4 test instances each"),
     categories: Optional[str] = typer.Option(None, help="comma-separated categories to run"),
     methods: str = typer.Option("demo2robot,pyfm,nn,hungarian", help="comma-separated methods"),
-    ablation: bool = typer.Option(False, help="also run demo2robot without the entropy / sum-to-1 terms"),
+    ablation: bool = typer.Option(False, help="also run the ablations (fmap terms, refiner, upsampling, features)"),
+    features: str = typer.Option("auto", help=FEATURES_HELP),
+    weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder"),
+    checkpoint: Optional[Path] = typer.Option(None, help="refiner checkpoint (default: the shipped one)"),
+    no_refiner: bool = typer.Option(False, "--no-refiner", help="lifted features straight into the functional map"),
+    upsample: str = typer.Option("bilinear", help="bilinear | jbu"),
     json_out: Optional[Path] = typer.Option(None, "--json", help="write the report as JSON"),
     markdown_out: Optional[Path] = typer.Option(None, "--markdown", help="write the table as Markdown"),
     plot: Optional[Path] = typer.Option(None, help="write accuracy-vs-threshold curves (.png)"),
@@ -248,8 +399,10 @@ def bench(
     from demo2robot.matching.matcher import MatchConfig
     from demo2robot.viz.curves import plot_accuracy_curves
 
+    fc = feature_config(features, weights, checkpoint, no_refiner, upsample, 5, 384, "base")
+    config = MatchConfig(vertices=None if pairs is None else 2000, features=fc)
     try:
-        chosen = build_methods(_csv(methods) or [], ablation, MatchConfig(vertices=None if pairs is None else 2000))
+        chosen = build_methods(_csv(methods) or [], ablation, config)
     except ValueError as exc:
         raise InputError(None, str(exc)) from None
     for path, suffix in ((json_out, ".json"), (markdown_out, ".md"), (plot, ".png")):
@@ -259,20 +412,21 @@ def bench(
     t0 = time.perf_counter()
     with counter_progress("bench") as report:
         if pairs is not None:
-            result = run_pairs(pairs, chosen, report)
+            result = run_pairs(pairs, chosen, config, report)
         elif suite == "synthetic":
             held = 6
             data_root = root or synthetic_root(seed, instances, held)
             if quick and not cats:
                 cats = list(QUICK_CATEGORIES)
             generate_dataset(data_root, cats, instances, held, seed, lambda s: report(f"generating {s}"))
-            result = run_dataset("synthetic-quick" if quick else "synthetic", DenseCorr3D(data_root), chosen, cats,
-                                 QUICK_INSTANCES if quick else None, report)
+            result = run_dataset("synthetic-quick" if quick else "synthetic", DenseCorr3D(data_root), chosen, config,
+                                 cats, QUICK_INSTANCES if quick else None, report)
         elif suite == "densecorr3d":
             if root is None:
                 raise InputError(None, "--suite densecorr3d needs --root DIR")
             try:
-                result = run_dataset("densecorr3d", DenseCorr3D(root), chosen, cats, QUICK_INSTANCES if quick else None, report)
+                result = run_dataset("densecorr3d", DenseCorr3D(root), chosen, config, cats,
+                                     QUICK_INSTANCES if quick else None, report)
             except ValueError as exc:
                 raise InputError(root, str(exc)) from None
         else:

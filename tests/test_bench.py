@@ -53,12 +53,13 @@ def test_vts_is_one_based_and_txt_zero_based(tmp_path):
 
 
 def test_report_json_has_exactly_the_contract_shape(dataset, tmp_path):
-    methods = build_methods(["demo2robot", "nn", "hungarian"], ablation=True, config=MatchConfig(vertices=None))
-    result = run_dataset("synthetic", DenseCorr3D(dataset), methods)
+    config = MatchConfig(vertices=None, features="geometric")
+    methods = build_methods(["demo2robot", "nn", "hungarian"], ablation=True, config=config)
+    result = run_dataset("synthetic", DenseCorr3D(dataset), methods, config)
     data = json.loads(write_json(result.report, tmp_path / "r.json").read_text())
     assert set(data) == {"suite", "methods"} and data["suite"] == "synthetic"
     assert set(data["methods"]) == {"demo2robot", "nn", "hungarian", "demo2robot-no-entropy",
-                                    "demo2robot-no-sum-to-1", "demo2robot-no-new-terms"}
+                                    "demo2robot-no-sum-to-1", "demo2robot-no-new-terms", "demo2robot-no-zoomout"}
     for rep in data["methods"].values():
         assert set(rep) == {"all", "held_out", "categories", "sec_per_pair"}
         assert set(rep["all"]) == {"auc", "err"} and set(rep["held_out"]) == {"auc", "err"}
@@ -76,7 +77,7 @@ def test_bench_on_a_pair_list_via_cli(tmp_path):
     a = save_mesh(blob_creature(1, subdivisions=3, rotate=False).mesh, tmp_path / "a.ply")
     b = save_mesh(blob_creature(1, subdivisions=3, rotate=True).mesh, tmp_path / "b.ply")  # same shape, moved
     (tmp_path / "pairs.txt").write_text(f"{a.name} {b.name} - - blob\n")
-    proc = run_cli("bench", "--pairs", tmp_path / "pairs.txt", "--methods", "demo2robot,nn",
+    proc = run_cli("bench", "--pairs", tmp_path / "pairs.txt", "--methods", "demo2robot,nn", "--features", "geometric",
                    "--json", tmp_path / "p.json", "--plot", tmp_path / "p.png", "--markdown", tmp_path / "p.md")
     assert proc.returncode == 0, proc.stderr
     data = json.loads((tmp_path / "p.json").read_text())
@@ -110,3 +111,16 @@ def test_dataset_synth_show_groups_and_show_map_cli(tmp_path):
     assert (tmp_path / "m.png").exists()
     proc = run_cli("show-map", simple, inst / "color_mesh.obj", tmp_path / "m.npz", "--out", tmp_path / "x.png")
     assert proc.returncode == 2 and "m.npz" in proc.stderr  # map does not fit these meshes
+
+
+def test_learned_feature_ablations_prepare_their_own_features(dataset):
+    config = MatchConfig(vertices=None, features="colour")
+    methods = build_methods(["demo2robot", "nn"], ablation=True, config=config)
+    assert {"demo2robot-no-refiner", "demo2robot-jbu", "demo2robot-geometric", "lifted-randconv",
+            "demo2robot-no-new-terms"} <= set(methods)
+    chosen = {k: methods[k] for k in ("demo2robot", "demo2robot-no-refiner", "demo2robot-geometric")}
+    result = run_dataset("synthetic", DenseCorr3D(dataset), chosen, config, categories=["mug"])
+    reports = result.report.methods
+    assert all(0 < r.all.auc <= 1 for r in reports.values())
+    # three different feature sets: the rows really differ
+    assert len({round(r.all.auc, 6) for r in reports.values()}) == 3

@@ -31,7 +31,7 @@ def test_match_contract_json_and_map_file(pair, tmp_path):
     summary = json.loads(proc.stdout)  # stdout holds the JSON object and nothing else
     assert set(summary["timings"]) >= TIMING_KEYS
     assert all(v >= 0 for v in summary["timings"].values())
-    assert summary["features"] == "geometric" and summary["output"] == str(out)
+    assert summary["features"]["kind"] == "geometric" and summary["output"] == str(out)
     counts = summary["vertices"]
     assert counts["source_input"] == 2562 and counts["target_input"] == 642
     assert counts["source_remeshed"] <= 400 and counts["target_remeshed"] <= 400

@@ -7,7 +7,7 @@ from demo2robot.evaluation.metrics import geodesic_errors
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.prepare import prepare_mesh
 from demo2robot.geometry.spectral import spectral_basis
-from demo2robot.matching.features import geometric_features
+from demo2robot.geometry.descriptors import geometric_features
 from demo2robot.matching.fmap import (
     FmapConfig, build_problem, energy_and_grad, energy_terms, entropy_samples_of, fit_functional_map, soft_map,
 )

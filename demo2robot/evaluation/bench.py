@@ -21,7 +21,9 @@ import numpy as np
 from pydantic import BaseModel
 
 from demo2robot.datasets.densecorr3d import DenseCorr3D, Instance
-from demo2robot.evaluation.methods import Method
+from demo2robot.evaluation.methods import BenchMethod
+from demo2robot.features.config import FeatureConfig
+from demo2robot.geometry.mesh import Mesh
 from demo2robot.evaluation.metrics import accuracy_curve, distance_to_groups, geodesic_errors, semantic_errors
 from demo2robot.evaluation.pairs import ground_truth_rows, read_pairs
 from demo2robot.io.meshes import load_mesh
@@ -96,43 +98,54 @@ def _summarise(tally: _Tally, held_out: set[str], extra_seconds: float) -> tuple
     return report, all_curve
 
 
-def _run(suite: str, jobs, methods: dict[str, Method], held_out: set[str], prep_seconds: Callable[[], float],
+MeshRef = tuple[str, Callable[[], tuple[Mesh, Mesh | None]]]  # key, loader -> (geometry, appearance or None)
+
+
+def _run(suite: str, jobs, methods: dict[str, BenchMethod], held_out: set[str], prepared: "_Prepared",
          report: Callable[[str], None] | None) -> BenchResult:
-    """jobs: iterable of (category, source MatchInput, target MatchInput, scorer(t2s) -> errors)."""
+    """jobs: iterable of (category, label, source MeshRef, target MeshRef, scorer(t2s) -> errors)."""
     tallies = {name: _Tally() for name in methods}
-    for category, label, src, tgt, scorer in jobs:
+    for category, label, a, b, scorer in jobs:
         for name, method in methods.items():
             if report:
                 report(f"{category}: {label} [{name}]")
+            src, tgt = prepared.get(method.features, *a), prepared.get(method.features, *b)
             t0 = time.perf_counter()
-            t2s = method(src, tgt)
+            t2s = method.run(src, tgt)
             tallies[name].add(category, scorer(t2s), time.perf_counter() - t0)
-    shared = prep_seconds()  # per-mesh preparation, shared by every method that uses MatchInputs
     reports, curves = {}, {}
     for name, tally in tallies.items():
-        extra = 0.0 if name == "pyfm" else shared  # pyFM builds its own bases inside its time
+        # per-mesh preparation (remesh, operators, features) is shared by the pairs; pyFM builds its own bases inside its time
+        extra = 0.0 if name == "pyfm" else prepared.seconds.get(prepared.key(methods[name].features), 0.0)
         reports[name], curves[name] = _summarise(tally, held_out, extra)
     return BenchResult(BenchReport(suite=suite, methods=reports), curves, held_out)
 
 
 class _Prepared:
-    """MatchInputs made once per mesh and reused across its pairs and methods; timed."""
+    """MatchInputs made once per (features, mesh) and reused across pairs and methods; timed per features."""
 
     def __init__(self, config: MatchConfig):
         self.config = config
-        self.cache: dict[str, MatchInput] = {}
-        self.seconds = 0.0
+        self.cache: dict[tuple[str, str], MatchInput] = {}
+        self.seconds: dict[str, float] = {}
 
-    def get(self, key: str, load) -> MatchInput:
-        if key not in self.cache:
+    def key(self, features: FeatureConfig | None) -> str:
+        return (features or self.config.features).model_dump_json()
+
+    def get(self, features: FeatureConfig | None, mesh_key: str, load) -> MatchInput:
+        fkey = self.key(features)
+        if (fkey, mesh_key) not in self.cache:
             t0 = time.perf_counter()
-            self.cache[key] = prepare_input(load(), self.config)
-            self.seconds += time.perf_counter() - t0
-        return self.cache[key]
+            config = self.config if features is None else self.config.model_copy(update={"features": features})
+            geometry, appearance = load()
+            self.cache[fkey, mesh_key] = prepare_input(geometry, config, appearance=appearance)
+            self.seconds[fkey] = self.seconds.get(fkey, 0.0) + time.perf_counter() - t0
+        return self.cache[fkey, mesh_key]
 
 
-def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, Method], categories: list[str] | None = None,
-                max_instances: int | None = None, report: Callable[[str], None] | None = None) -> BenchResult:
+def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, BenchMethod], config: MatchConfig,
+                categories: list[str] | None = None, max_instances: int | None = None,
+                report: Callable[[str], None] | None = None) -> BenchResult:
     by_cat = dataset.categories("test")
     if categories:
         missing = [c for c in categories if c not in by_cat]
@@ -142,34 +155,36 @@ def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, Method], ca
     if max_instances:
         by_cat = {c: v[:max_instances] for c, v in by_cat.items()}
     held_out = dataset.held_out() & set(by_cat)
-    prepared = _Prepared(MatchConfig(vertices=None))  # simple_mesh is already the remesh
+    prepared = _Prepared(config.model_copy(update={"vertices": None}))  # simple_mesh is already the remesh
     group_dist: dict[str, np.ndarray] = {}
+
+    def ref(inst: Instance) -> MeshRef:
+        return inst.id, lambda: (inst.simple_mesh, load_mesh(inst.color_mesh_path) if inst.color_mesh_path.exists() else None)
 
     def jobs():
         for cat, instances in by_cat.items():
             for a in instances:
                 for b in instances:
-                    src = prepared.get(a.id, lambda: a.simple_mesh)
-                    tgt = prepared.get(b.id, lambda: b.simple_mesh)
                     if a.id not in group_dist:
                         group_dist[a.id] = distance_to_groups(a.simple_mesh.vertices, a.simple_mesh.faces, a.groups)
-                    yield cat, f"{a.name} -> {b.name}", src, tgt, _semantic_scorer(a, b, group_dist[a.id])
+                    yield cat, f"{a.name} -> {b.name}", ref(a), ref(b), semantic_scorer(a, b, group_dist[a.id])
 
-    return _run(suite, jobs(), methods, held_out, lambda: prepared.seconds, report)
+    return _run(suite, jobs(), methods, held_out, prepared, report)
 
 
-def _semantic_scorer(a: Instance, b: Instance, dist: np.ndarray):
+def semantic_scorer(a: Instance, b: Instance, dist: np.ndarray):
     if len(a.groups) != len(b.groups):
         raise ValueError(f"{a.id} has {len(a.groups)} groups but {b.id} has {len(b.groups)}")
     return lambda t2s: semantic_errors(a.simple_mesh.vertices, a.simple_mesh.faces, a.groups, b.labels, t2s, dist)
 
 
-def run_pairs(pairs_file: str | Path, methods: dict[str, Method], report: Callable[[str], None] | None = None) -> BenchResult:
+def run_pairs(pairs_file: str | Path, methods: dict[str, BenchMethod], config: MatchConfig,
+              report: Callable[[str], None] | None = None) -> BenchResult:
     specs = read_pairs(pairs_file)
-    prepared = _Prepared(MatchConfig())
-    meshes: dict[Path, object] = {}
+    prepared = _Prepared(config)
+    meshes: dict[Path, Mesh] = {}
 
-    def mesh(path: Path):
+    def mesh(path: Path) -> Mesh:
         if path not in meshes:
             meshes[path] = load_mesh(path)
         return meshes[path]
@@ -181,13 +196,12 @@ def run_pairs(pairs_file: str | Path, methods: dict[str, Method], report: Callab
             if len(src_rows) > MAX_GT_ROWS:
                 keep = np.linspace(0, len(src_rows) - 1, MAX_GT_ROWS).astype(int)
                 src_rows, tgt_rows = src_rows[keep], tgt_rows[keep]
-            src = prepared.get(str(spec.source), lambda: source)
-            tgt = prepared.get(str(spec.target), lambda: target)
 
             def scorer(t2s, source=source, src_rows=src_rows, tgt_rows=tgt_rows):
                 return geodesic_errors(source.vertices, source.faces, t2s[tgt_rows], src_rows)
 
-            yield spec.name, f"{spec.source.name} -> {spec.target.name}", src, tgt, scorer
+            a = (str(spec.source), lambda m=source: (m, None))
+            b = (str(spec.target), lambda m=target: (m, None))
+            yield spec.name, f"{spec.source.name} -> {spec.target.name}", a, b, scorer
 
-    return _run("pairs", jobs(), methods, set(), lambda: prepared.seconds, report)
-
+    return _run("pairs", jobs(), methods, set(), prepared, report)

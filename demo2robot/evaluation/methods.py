@@ -3,12 +3,16 @@
 Each takes two MatchInputs (source, target) and returns target -> source on the input meshes'
 vertices. `demo2robot` is the `match` pipeline itself; `nn` and `hungarian` use the same
 per-vertex features with no spatial consistency; `pyfm` is pyFM's standard recipe (WKS, fit,
-ZoomOut), the field's usual baseline.
+ZoomOut), the field's usual baseline. A method may ask for other features than the bench's
+(the ablations without the refiner, with joint-bilateral upsampling, ...): the bench prepares
+each mesh once per feature configuration.
 """
 
 from __future__ import annotations
 
 import warnings
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
 import numpy as np
@@ -16,9 +20,18 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
+from demo2robot.features.config import GEOMETRIC_KINDS, FeatureConfig
 from demo2robot.matching.matcher import MatchConfig, MatchInput, lift_map, match_inputs
 
 Method = Callable[[MatchInput, MatchInput], np.ndarray]
+# Checkpoints the ablations need beside the shipped one, with the command that makes each
+ABLATION_CHECKPOINTS = Path(__file__).resolve().parents[2] / "benchmarks" / "checkpoints"
+
+
+@dataclass(frozen=True)
+class BenchMethod:
+    run: Method
+    features: FeatureConfig | None = None  # None: the bench's own features
 
 
 def demo2robot_method(config: MatchConfig) -> Method:
@@ -55,7 +68,7 @@ def pyfm_method(src: MatchInput, tgt: MatchInput) -> np.ndarray:
     return lift_map(np.asarray(t2s, np.int64), src.prepared, tgt.prepared)
 
 
-def build_methods(names: list[str], ablation: bool, config: MatchConfig) -> dict[str, Method]:
+def build_methods(names: list[str], ablation: bool, config: MatchConfig) -> dict[str, BenchMethod]:
     table: dict[str, Method] = {
         "demo2robot": demo2robot_method(config),
         "pyfm": pyfm_method,
@@ -65,11 +78,47 @@ def build_methods(names: list[str], ablation: bool, config: MatchConfig) -> dict
     unknown = [n for n in names if n not in table]
     if unknown:
         raise ValueError(f"unknown methods: {', '.join(unknown)} (known: {', '.join(table)})")
-    methods = {n: table[n] for n in names}
+    methods = {n: BenchMethod(table[n]) for n in names}
     if ablation:
-        fm = config.fmap
-        methods["demo2robot-no-entropy"] = demo2robot_method(config.model_copy(update={"fmap": fm.model_copy(update={"entropy": 0.0})}))
-        methods["demo2robot-no-sum-to-1"] = demo2robot_method(config.model_copy(update={"fmap": fm.model_copy(update={"sum_to_one": 0.0})}))
-        methods["demo2robot-no-new-terms"] = demo2robot_method(
-            config.model_copy(update={"fmap": fm.model_copy(update={"entropy": 0.0, "sum_to_one": 0.0})}))
+        methods.update(ablations(config))
     return methods
+
+
+def ablations(config: MatchConfig) -> dict[str, BenchMethod]:
+    """The paper's table 4 rows that apply to the configured features, plus the backbone candidates."""
+    fm = config.fmap
+
+    def with_fmap(**update) -> Method:
+        return demo2robot_method(config.model_copy(update={"fmap": fm.model_copy(update=update)}))
+
+    rows = {
+        "demo2robot-no-entropy": BenchMethod(with_fmap(entropy=0.0)),
+        "demo2robot-no-sum-to-1": BenchMethod(with_fmap(sum_to_one=0.0)),
+        "demo2robot-no-new-terms": BenchMethod(with_fmap(entropy=0.0, sum_to_one=0.0)),
+        "demo2robot-no-zoomout": BenchMethod(demo2robot_method(config.model_copy(update={"zoomout": None}))),
+    }
+    fc = config.features
+    if fc.kind in GEOMETRIC_KINDS:
+        return rows
+    plain = demo2robot_method(config)
+    rows["demo2robot-no-refiner"] = BenchMethod(plain, fc.model_copy(update={"refine": False}))
+    rows["demo2robot-jbu"] = BenchMethod(plain, fc.model_copy(update={"render": fc.render.model_copy(update={"upsample": "jbu"})}))
+    rows["demo2robot-geometric"] = BenchMethod(plain, FeatureConfig(kind="geometric"))
+    rows["lifted-randconv"] = BenchMethod(plain, fc.model_copy(update={"kind": "randconv", "refine": False}))
+    for name, path in sorted(extra_checkpoints().items()):
+        rows[f"demo2robot-{name}"] = BenchMethod(plain, fc.model_copy(update={"checkpoint": str(path), "kind": backbone_of(path)}))
+    return rows
+
+
+def extra_checkpoints() -> dict[str, Path]:
+    """benchmarks/checkpoints/refiner-<name>.pt -> <name> (no-preservation, randconv, ...)."""
+    if not ABLATION_CHECKPOINTS.is_dir():
+        return {}
+    return {p.stem.removeprefix("refiner-"): p for p in ABLATION_CHECKPOINTS.glob("refiner-*.pt")}
+
+
+def backbone_of(path: Path) -> str:
+    from demo2robot.refine.checkpoint import load_checkpoint
+
+    name = load_checkpoint(path)[0].config.backbone
+    return "dinov2" if name.startswith("dinov2") else name

@@ -4,33 +4,41 @@ from __future__ import annotations
 
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Iterator, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from demo2robot.features.config import FeatureConfig
+from demo2robot.features.extract import FeaturesUsed, resolve_features
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.prepare import PreparedMesh, prepare_mesh
 from demo2robot.geometry.spectral import SpectralBasis, spectral_basis
-from demo2robot.matching.features import FeatureKind, geometric_features
 from demo2robot.matching.fmap import FmapConfig, FmapResult, entropy_samples_of, fit_functional_map
 from demo2robot.matching.pointwise import P2PMethod, extract_p2p, pi_argmax, spectral_nn_reverse, zoomout
 
-STAGES = ("remesh", "operators", "descriptors", "fmap", "p2p")
+STAGES = ("remesh", "operators", "descriptors", "render", "backbone", "lift", "refine", "fmap", "p2p")
 
 
 class MatchConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     vertices: int | None = Field(2000, ge=50, description="remeshing target; None keeps the cleaned input")
-    features: FeatureKind = "geometric"
-    descriptors_per_type: int = Field(16, ge=1, description="HKS times / WKS energies")
+    features: FeatureConfig = FeatureConfig()
     basis_size: int = Field(100, ge=10, description="eigenpairs computed (descriptors use them all)")
     laplacian: Literal["auto", "cotangent", "robust"] = "auto"
     fmap: FmapConfig = FmapConfig()
     p2p: P2PMethod = "nn"
-    zoomout: int | None = Field(None, ge=2, description="refine with ZoomOut up to this many eigenfunctions")
+    # 50: with the shipped refiner, validation AUC 0.830 at k = 10 alone, 0.892 refined to 50
+    # (geometric features 0.835 -> 0.858; 30: 0.888, 80: 0.897); see benchmarks/RESULTS.md
+    zoomout: int | None = Field(50, ge=2, description="refine with ZoomOut up to this many eigenfunctions; None = off")
+
+    @field_validator("features", mode="before")
+    @classmethod
+    def _kind_only(cls, value):
+        """`features="colour"` is short for FeatureConfig(kind="colour")."""
+        return FeatureConfig(kind=value) if isinstance(value, str) else value
 
 
 @dataclass
@@ -43,7 +51,7 @@ class MatchResult:
     fmap: FmapResult
     source: PreparedMesh
     target: PreparedMesh
-    features: str
+    features: FeaturesUsed
     timings: dict[str, float] = field(default_factory=dict)
 
 
@@ -64,21 +72,34 @@ class MatchInput:
     basis: SpectralBasis
     features: np.ndarray
     entropy_samples: np.ndarray
+    used: FeaturesUsed
 
 
 def prepare_input(mesh: Mesh, config: MatchConfig, timings: dict[str, float] | None = None,
-                  report: Callable[[str], None] | None = None) -> MatchInput:
-    """Per-mesh work (remesh, operators, descriptors), reusable across every pair the mesh is in."""
+                  report: Callable[[str], None] | None = None, appearance: Mesh | None = None) -> MatchInput:
+    """Per-mesh work (remesh, operators, features), reusable across every pair the mesh is in.
+
+    `appearance`: the coloured mesh to render when `mesh` is only the geometry (DenseCorr3D's
+    simple_mesh and color_mesh, in the same frame); by default `mesh` itself.
+    """
     timings = {} if timings is None else timings
-    with _timed(timings, "remesh", report):
+    extractor = resolve_features(config.features)
+
+    def timed(stage: str):
+        return _timed(timings, stage, report)
+
+    with timed("remesh"):
         prepared = prepare_mesh(mesh, config.vertices)
-    with _timed(timings, "operators", report):
+    with timed("operators"):
         k = max(config.basis_size, config.fmap.k, config.zoomout or 0)
         basis = spectral_basis(prepared.mesh.vertices, prepared.mesh.faces, k, config.laplacian)
         samples = entropy_samples_of(prepared.mesh.vertices, config.fmap)
-    with _timed(timings, "descriptors", report):
-        features = geometric_features(basis, config.features, config.descriptors_per_type)
-    return MatchInput(prepared, basis, features, samples)
+    shown = None
+    if extractor.backbone is not None:
+        source = appearance if appearance is not None else mesh
+        shown = replace(source, vertices=prepared.transform.apply(source.vertices))
+    features = extractor.features(basis, prepared.mesh.vertices, prepared.mesh.faces, shown, timed)
+    return MatchInput(prepared, basis, features, samples, extractor.used)
 
 
 def match_meshes(
@@ -116,7 +137,7 @@ def match_inputs(
         source_to_target = lift_map(s2t, tgt.prepared, src.prepared)
     timings["total"] = sum(timings.get(s, 0.0) for s in STAGES)
     return MatchResult(target_to_source, source_to_target, t2s, s2t, C, result, src.prepared, tgt.prepared,
-                       config.features, timings)
+                       src.used, timings)
 
 
 def _samples_for(item: MatchInput, config: MatchConfig) -> np.ndarray:

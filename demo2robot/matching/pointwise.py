@@ -16,20 +16,37 @@ from demo2robot.geometry.spectral import SpectralBasis
 
 P2PMethod = Literal["nn", "argmax", "hungarian"]
 ROW_BLOCK = 2048  # rows of Pi held at once for the arg-max
+KDTREE_MAX_DIM = 12  # above this a k-d tree visits most leaves; blocked brute force via GEMM wins
+
+
+def nearest_rows(points: np.ndarray, queries: np.ndarray) -> np.ndarray:
+    """Index of the nearest row of `points` for each row of `queries` (Euclidean)."""
+    if points.shape[1] <= KDTREE_MAX_DIM:
+        return cKDTree(points).query(queries, workers=-1)[1].astype(np.int64)
+    # |q - p|^2 = |p|^2 - 2 q.p + const(q): one float32 matrix product per block of queries
+    # (ties closer than float32 resolution are immaterial for a point map)
+    p32, q32 = points.astype(np.float32), queries.astype(np.float32)
+    half_sq = 0.5 * np.einsum("ij,ij->i", p32, p32)
+    out = np.empty(len(queries), np.int64)
+    for s in range(0, len(queries), ROW_BLOCK):
+        scores = q32[s:s + ROW_BLOCK] @ p32.T
+        scores -= half_sq[None, :]
+        out[s:s + ROW_BLOCK] = np.argmax(scores, axis=1)
+    return out
 
 
 def spectral_nn(C: np.ndarray, source: SpectralBasis, target: SpectralBasis) -> np.ndarray:
     """Nearest neighbour of each target vertex's Phi_N row among the source's rows of Phi_M C^T."""
     kN, kM = C.shape
     embedded_source = source.evecs[:, :kM] @ C.T  # (n_M, k_N): source delta functions pushed to N
-    return cKDTree(embedded_source).query(target.evecs[:, :kN], workers=-1)[1].astype(np.int64)
+    return nearest_rows(embedded_source, target.evecs[:, :kN])
 
 
 def spectral_nn_reverse(C: np.ndarray, source: SpectralBasis, target: SpectralBasis) -> np.ndarray:
     """Source -> target: nearest target row of Phi_N C for each source row of Phi_M."""
     kN, kM = C.shape
     embedded_target = target.evecs[:, :kN] @ C  # (n_N, k_M)
-    return cKDTree(embedded_target).query(source.evecs[:, :kM], workers=-1)[1].astype(np.int64)
+    return nearest_rows(embedded_target, source.evecs[:, :kM])
 
 
 def pi_argmax(C: np.ndarray, source: SpectralBasis, target: SpectralBasis, axis: int = 1) -> np.ndarray:

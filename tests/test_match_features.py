@@ -1,0 +1,143 @@
+"""`match` and `color-transfer` with learned features, through the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from demo2robot.datasets.synthetic.categories import CATEGORIES
+from demo2robot.datasets.synthetic.generate import make_instance, write_obj
+from demo2robot.io.meshes import load_mesh
+from test_cli import run_cli
+
+LEARNED_STAGES = {"load", "remesh", "operators", "render", "backbone", "lift", "refine", "fmap", "p2p", "total"}
+
+
+@pytest.fixture(scope="module")
+def mugs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("mugs")
+    paths = []
+    for i in (0, 1):
+        p = d / f"mug{i}.obj"
+        write_obj(make_instance(CATEGORIES["mug"], i).color_mesh, p)
+        paths.append(p)
+    return paths
+
+
+def test_default_features_are_the_offline_backbone_with_the_shipped_refiner(mugs, tmp_path, monkeypatch):
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))  # no DINOv2 anywhere: auto picks the offline default
+    monkeypatch.delenv("DEMO2ROBOT_DINOV2", raising=False)
+    a, b = mugs
+    proc = run_cli("match", a, b, "--out", tmp_path / "m.npz", "--json", "--vertices", 800)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["features"]["kind"] == "colour" and s["features"]["backbone"] == "colour"
+    assert s["features"]["refiner"] == "refiner-colour.pt" and s["features"]["views"] == 5
+    assert set(s["timings"]) >= LEARNED_STAGES
+    assert "backbone colour" in proc.stderr  # the log says which backbone was used
+
+
+def test_keypoints_transfer_to_the_target(mugs, tmp_path):
+    a, b = mugs
+    src = load_mesh(a)
+    kp = tmp_path / "kp.json"
+    kp.write_text(json.dumps({"keypoints": [{"name": "rim", "point": src.vertices[10].tolist()}, {"name": "v", "vertex": 5}]}))
+    proc = run_cli("match", a, b, "--out", tmp_path / "m.npz", "--json", "--vertices", 600, "--keypoints", kp)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)["keypoints"]
+    assert [k["name"] for k in out] == ["rim", "v"]
+    assert out[0]["source_vertex"] == 10 and out[0]["snap_distance"] == pytest.approx(0.0, abs=1e-9)
+    with np.load(tmp_path / "m.npz") as data:
+        s2t = data["source_to_target"]
+    tgt = load_mesh(b)
+    for k in out:
+        assert k["target_vertex"] == s2t[k["source_vertex"]]
+        np.testing.assert_allclose(k["target_point"], tgt.vertices[k["target_vertex"]])
+
+
+@pytest.mark.parametrize("content, problem", [
+    ("{", "not a JSON file"), ("[]", "non-empty list"), ('[{"name": "x"}]', "exactly one of"),
+    ('[{"vertex": 99999999}]', "outside"), ('[{"point": [1, 2]}]', "bad keypoint"),
+])
+def test_bad_keypoint_files_are_one_line_errors(mugs, tmp_path, content, problem):
+    kp = tmp_path / "kp.json"
+    kp.write_text(content)
+    out = tmp_path / "m.npz"
+    proc = run_cli("match", *mugs, "--out", out, "--vertices", 300, "--keypoints", kp, "--features", "geometric")
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert problem in proc.stderr and str(kp) in proc.stderr and not out.exists()
+
+
+def test_checkpoint_for_another_backbone_or_corrupt_is_refused(mugs, tmp_path):
+    from demo2robot.refine.checkpoint import save_checkpoint
+    from demo2robot.refine.model import Refiner, RefinerConfig
+
+    other = tmp_path / "randconv.pt"
+    save_checkpoint(Refiner(RefinerConfig(backbone="randconv", feature_dim=160, width=8, blocks=1, out_dim=4)), other, "d", {})
+    out = tmp_path / "m.npz"
+    proc = run_cli("match", *mugs, "--out", out, "--features", "colour", "--checkpoint", other, "--vertices", 300)
+    assert proc.returncode == 2 and "trained on backbone 'randconv', not 'colour'" in proc.stderr, proc.stderr
+    assert "Traceback" not in proc.stderr and not out.exists()
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"garbage")
+    proc = run_cli("match", *mugs, "--out", out, "--features", "colour", "--checkpoint", bad, "--vertices", 300)
+    assert proc.returncode == 2 and "not a readable checkpoint" in proc.stderr and not out.exists()
+
+
+def test_dinov2_without_weights_exits_2_with_instructions(mugs, tmp_path, monkeypatch):
+    monkeypatch.setenv("HF_HOME", str(tmp_path / "hf"))
+    monkeypatch.delenv("DEMO2ROBOT_DINOV2", raising=False)
+    proc = run_cli("match", *mugs, "--out", tmp_path / "m.npz", "--features", "dinov2", "--vertices", 300)
+    assert proc.returncode == 2 and "hf download facebook/dinov2-base" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_dinov2_from_a_folder_runs_without_a_refiner(mugs, tmp_path):
+    from transformers import Dinov2Config, Dinov2Model
+
+    folder = tmp_path / "dino"
+    Dinov2Model(Dinov2Config(hidden_size=32, num_hidden_layers=1, num_attention_heads=2, intermediate_size=64)).save_pretrained(folder)
+    proc = run_cli("match", *mugs, "--out", tmp_path / "m.npz", "--features", "dinov2", "--weights", folder,
+                   "--vertices", 300, "--resolution", 112, "--json")
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["features"]["backbone"] == "dinov2-base" and s["features"]["refiner"] is None
+    assert "no refiner checkpoint ships for backbone dinov2-base" in proc.stderr
+
+
+def test_uncoloured_mesh_falls_back_to_shading_with_a_warning(tmp_path):
+    from demo2robot.datasets.samples import blob_creature
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.io.meshes import save_mesh
+
+    m = blob_creature(1, subdivisions=3).mesh
+    a = save_mesh(Mesh(m.vertices, m.faces, name="plain"), tmp_path / "plain.off")
+    proc = run_cli("match", a, a, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour")
+    assert proc.returncode == 0, proc.stderr
+    assert "no texture or vertex colours: features come from shading only" in proc.stderr
+
+
+def test_color_transfer_writes_a_coloured_simplified_target(mugs, tmp_path):
+    a, b = mugs
+    out, png = tmp_path / "c.ply", tmp_path / "c.png"
+    proc = run_cli("color-transfer", a, b, "--out", out, "--png", png, "--vertices", 600)
+    assert proc.returncode == 0, proc.stderr
+    colored = load_mesh(out)
+    assert colored.n_vertices <= 600 and colored.vertex_colors is not None
+    src = load_mesh(a)
+    # every transferred colour is one of the source's colours (up to PLY's 8-bit rounding)
+    d = np.abs(colored.vertex_colors[:, None, :] - src.vertex_colors[None, ::7, :]).max(-1).min(1)
+    assert np.quantile(d, 0.9) < 0.05
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    # the target keeps its size and place: colours are moved, not geometry
+    tgt = load_mesh(b)
+    np.testing.assert_allclose(colored.vertices.min(0), tgt.vertices.min(0), atol=0.05 * np.ptp(tgt.vertices))
+    no_colour = tmp_path / "plain.off"
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.io.meshes import save_mesh
+
+    save_mesh(Mesh(tgt.vertices, tgt.faces), no_colour)
+    proc = run_cli("color-transfer", no_colour, b, "--out", tmp_path / "x.ply")
+    assert proc.returncode == 2 and "has no texture or vertex colours to transfer" in proc.stderr
+    assert not (tmp_path / "x.ply").exists()
