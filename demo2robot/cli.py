@@ -235,6 +235,7 @@ def train(
     instances: int = typer.Option(12, help="synthetic training instances per category (2 of them validate)"),
     categories: Optional[str] = typer.Option(None, help="comma-separated synthetic categories (default: every non-held-out one)"),
     weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder, for --backbone dinov2-*"),
+    resolution: int = typer.Option(384, help="render size in pixels"),
     seed: int = typer.Option(0, help="seed of the augmentation, batches and initial weights"),
 ) -> None:
     """Train the DiffusionNet refiner with the semantic-distance and preservation losses."""
@@ -249,7 +250,7 @@ def train(
     try:
         config = TrainConfig(backbone=backbone, epochs=epochs, variants=variants, width=width, blocks=blocks,
                              out_dim=out_dim, preservation=preservation, seed=seed, posenc_frequencies=posenc,
-                             weights=str(weights) if weights else None)
+                             weights=str(weights) if weights else None, render={"resolution": resolution})
     except ValueError as exc:
         raise InputError(None, str(exc).splitlines()[-1].strip()) from None
     with counter_progress("preparing data") as report:
@@ -376,7 +377,7 @@ def bench(
     pairs: Optional[Path] = typer.Option(None, help="pair list: 'source target source_gt target_gt [name]' per line"),
     quick: bool = typer.Option(False, help="4 categories (1 held out), 4 test instances each"),
     categories: Optional[str] = typer.Option(None, help="comma-separated categories to run"),
-    methods: str = typer.Option("demo2robot,pyfm,nn,hungarian", help="comma-separated methods"),
+    methods: str = typer.Option("demo2robot,pyfm,nn,hungarian", help="comma-separated: demo2robot, pyfm, nn, hungarian, or any --ablation row by name"),
     ablation: bool = typer.Option(False, help="also run the ablations (fmap terms, refiner, upsampling, features)"),
     features: str = typer.Option("auto", help=FEATURES_HELP),
     weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder"),

@@ -124,3 +124,10 @@ def test_learned_feature_ablations_prepare_their_own_features(dataset):
     assert all(0 < r.all.auc <= 1 for r in reports.values())
     # three different feature sets: the rows really differ
     assert len({round(r.all.auc, 6) for r in reports.values()}) == 3
+
+
+def test_single_ablation_rows_can_be_named():
+    config = MatchConfig(vertices=None, features="geometric")
+    assert list(build_methods(["demo2robot-no-zoomout", "pyfm"], False, config)) == ["demo2robot-no-zoomout", "pyfm"]
+    with pytest.raises(ValueError, match="unknown methods: nope"):
+        build_methods(["nope"], False, config)

@@ -135,3 +135,14 @@ def test_entropy_and_sum_to_one_terms_make_pi_sparser_and_a_soft_assignment():
     # a heavier entropy weight pushes further in the same direction
     heavy = fit_functional_map(bs, bt, f, g, FmapConfig(entropy=1e-4), *samples)
     assert _soft_assignment_stats(heavy.C, bs, bt)[0] < ent_paper
+
+
+def test_nearest_rows_brute_force_matches_a_kd_tree():
+    from scipy.spatial import cKDTree
+
+    from demo2robot.matching.pointwise import nearest_rows
+
+    rng = np.random.default_rng(0)
+    for d in (3, 30):  # k-d tree below the switch, blocked GEMM above
+        P, Q = rng.normal(size=(700, d)), rng.normal(size=(2100, d))
+        np.testing.assert_array_equal(nearest_rows(P, Q), cKDTree(P).query(Q)[1])

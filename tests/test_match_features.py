@@ -141,3 +141,19 @@ def test_color_transfer_writes_a_coloured_simplified_target(mugs, tmp_path):
     proc = run_cli("color-transfer", no_colour, b, "--out", tmp_path / "x.ply")
     assert proc.returncode == 2 and "has no texture or vertex colours to transfer" in proc.stderr
     assert not (tmp_path / "x.ply").exists()
+
+
+def test_train_command_writes_a_checkpoint_match_can_use(mugs, tmp_path):
+    ckpt = tmp_path / "tiny.pt"
+    proc = run_cli("train", "--data", "synthetic", "--categories", "mug", "--instances", 3, "--out", ckpt,
+                   "--epochs", 1, "--variants", 1, "--width", 8, "--blocks", 1, "--out-dim", 8, "--resolution", 96)
+    assert proc.returncode == 0, proc.stderr
+    assert "checkpoint:" in proc.stdout and "validation AUC" in proc.stdout and ckpt.exists()
+    proc = run_cli("match", *mugs, "--out", tmp_path / "m.npz", "--checkpoint", ckpt, "--features", "colour",
+                   "--vertices", 300, "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["features"]["refiner"] == "tiny.pt"
+    proc = run_cli("train", "--data", tmp_path / "nowhere", "--out", tmp_path / "x.pt")
+    assert proc.returncode == 2 and "dataset folder does not exist" in proc.stderr
+    proc = run_cli("train", "--categories", "pear", "--out", tmp_path / "x.pt")
+    assert proc.returncode == 2 and "held-out" in proc.stderr and not (tmp_path / "x.pt").exists()

@@ -158,8 +158,15 @@ def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, BenchMethod
     prepared = _Prepared(config.model_copy(update={"vertices": None}))  # simple_mesh is already the remesh
     group_dist: dict[str, np.ndarray] = {}
 
+    colour: dict[str, Mesh | None] = {}  # each color_mesh parsed once, whatever the feature configs
+
+    def appearance(inst: Instance) -> Mesh | None:
+        if inst.id not in colour:
+            colour[inst.id] = load_mesh(inst.color_mesh_path) if inst.color_mesh_path.exists() else None
+        return colour[inst.id]
+
     def ref(inst: Instance) -> MeshRef:
-        return inst.id, lambda: (inst.simple_mesh, load_mesh(inst.color_mesh_path) if inst.color_mesh_path.exists() else None)
+        return inst.id, lambda: (inst.simple_mesh, appearance(inst))
 
     def jobs():
         for cat, instances in by_cat.items():

@@ -69,18 +69,20 @@ def pyfm_method(src: MatchInput, tgt: MatchInput) -> np.ndarray:
 
 
 def build_methods(names: list[str], ablation: bool, config: MatchConfig) -> dict[str, BenchMethod]:
-    table: dict[str, Method] = {
-        "demo2robot": demo2robot_method(config),
-        "pyfm": pyfm_method,
-        "nn": feature_nn,
-        "hungarian": feature_hungarian,
+    """The named methods (base methods or single ablation rows), plus every ablation row with `ablation`."""
+    table: dict[str, BenchMethod] = {
+        "demo2robot": BenchMethod(demo2robot_method(config)),
+        "pyfm": BenchMethod(pyfm_method),
+        "nn": BenchMethod(feature_nn),
+        "hungarian": BenchMethod(feature_hungarian),
     }
-    unknown = [n for n in names if n not in table]
+    rows = ablations(config)
+    unknown = [n for n in names if n not in table and n not in rows]
     if unknown:
-        raise ValueError(f"unknown methods: {', '.join(unknown)} (known: {', '.join(table)})")
-    methods = {n: BenchMethod(table[n]) for n in names}
+        raise ValueError(f"unknown methods: {', '.join(unknown)} (known: {', '.join([*table, *rows])})")
+    methods = {n: table.get(n) or rows[n] for n in names}
     if ablation:
-        methods.update(ablations(config))
+        methods.update(rows)
     return methods
 
 
