@@ -1,0 +1,1 @@
+"""Analytic antipodal grasps for a parallel-jaw gripper at a transferred keypoint."""

@@ -1,0 +1,212 @@
+"""Antipodal grasp sampling at a keypoint (the role AnyGrasp plays in the paper, done analytically).
+
+1. Sample contact points on the surface within `radius` of the keypoint (area-weighted).
+2. For each, closing directions inside its friction cone about the inward normal; a ray from
+   the contact along that direction finds where it leaves the object: the opposite contact.
+   Pairs wider than the gripper's opening are dropped.
+3. Keep pairs whose connecting line lies in both linearised (8-face) friction cones, and whose
+   contact wrenches (soft-finger, with torsional friction) have the origin strictly inside their
+   convex hull: force closure, with the Ferrari-Canny epsilon as the quality.
+4. For each pair, approach directions around the closing axis (the recipe's preferred one first);
+   reject poses whose fingers (opened by a clearance) or palm hit the object or go below the table.
+5. Score = keypoint distance + antipodal quality + approach preference; return the best first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from demo2robot.geometry.mesh import Mesh
+from demo2robot.grasping.friction import contact_wrenches, force_closure_quality, inside_cone
+from demo2robot.grasping.gripper import GripperModel, gripper_boxes
+
+
+class GraspConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    mu: float = Field(0.5, gt=0, description="Coulomb friction coefficient")
+    cone_faces: int = Field(8, ge=3)
+    radius: float = Field(0.02, gt=0, description="m around the keypoint where first contacts are sampled")
+    contacts: int = Field(64, ge=1, description="first contacts sampled")
+    directions: int = Field(4, ge=1, description="closing directions tried per contact (the normal first)")
+    approaches: int = Field(12, ge=1, description="approach directions tried around each closing axis")
+    torsion: float = Field(0.005, ge=0, description="m: soft-finger torsional friction radius")
+    approach: list[float] | None = Field(None, min_length=3, max_length=3, description="preferred approach (world), e.g. [0, 0, -1] from above")
+    table_height: float | None = Field(None, description="z of the table plane (world); nothing may go below it")
+    weight_distance: float = 1.0
+    weight_quality: float = 1.0
+    weight_approach: float = 1.0
+    max_grasps: int = Field(10, ge=1)
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Grasp:
+    pose: np.ndarray  # (4, 4) world <- grasp frame (x closing axis, z approach, origin between contacts)
+    width: float  # m between the contacts
+    contacts: np.ndarray  # (2, 3)
+    normals: np.ndarray  # (2, 3) outward surface normals at the contacts
+    quality: float  # Ferrari-Canny epsilon (force closure: > 0)
+    distance: float  # m from the keypoint to the nearer contact
+    score: float  # lower is better
+
+    @property
+    def approach(self) -> np.ndarray:
+        return self.pose[:3, 2]
+
+
+class _Surface:
+    """Ray casting and area-weighted sampling on one mesh (open3d's BVH)."""
+
+    def __init__(self, mesh: Mesh):
+        import open3d as o3d
+
+        self.o3d = o3d
+        self.mesh = mesh
+        v, f = mesh.vertices, mesh.faces
+        n = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+        self.areas = 0.5 * np.linalg.norm(n, axis=1)
+        self.normals = n / np.maximum(2 * self.areas[:, None], 1e-30)
+        self.centroids = v[f].mean(axis=1)
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.uint32)))
+
+    def sample_near(self, point: np.ndarray, radius: float, count: int, rng: np.random.Generator):
+        near = np.flatnonzero(np.linalg.norm(self.centroids - point, axis=1) <= radius)
+        if near.size == 0:
+            near = np.array([int(np.argmin(np.linalg.norm(self.centroids - point, axis=1)))])
+        faces = rng.choice(near, size=count, p=self.areas[near] / self.areas[near].sum())
+        r1, r2 = rng.uniform(size=(2, count))
+        s = np.sqrt(r1)
+        bary = np.column_stack([1 - s, s * (1 - r2), s * r2])
+        pts = np.einsum("qc,qcd->qd", bary, self.mesh.vertices[self.mesh.faces[faces]])
+        return pts, self.normals[faces]
+
+    def exits(self, origins: np.ndarray, directions: np.ndarray):
+        """First hit along each ray: (distance, face id; inf / -1 on a miss)."""
+        rays = np.hstack([origins, directions]).astype(np.float32)
+        hit = self.scene.cast_rays(self.o3d.core.Tensor(rays))
+        return hit["t_hit"].numpy().astype(np.float64), hit["primitive_ids"].numpy().astype(np.int64)
+
+
+def _perturbed(inward: np.ndarray, mu: float, count: int, rng: np.random.Generator) -> np.ndarray:
+    """The inward normal, then random directions well inside its friction cone."""
+    from demo2robot.grasping.friction import tangent_basis
+
+    out = [inward]
+    t1, t2 = tangent_basis(inward)
+    for _ in range(count - 1):
+        a, r = rng.uniform(0, 2 * np.pi), mu * 0.6 * np.sqrt(rng.uniform())
+        d = inward + r * (np.cos(a) * t1 + np.sin(a) * t2)
+        out.append(d / np.linalg.norm(d))
+    return np.array(out)
+
+
+def _frame(axis: np.ndarray, approach_hint: np.ndarray) -> np.ndarray | None:
+    """Rotation with x = axis and z = the hint made perpendicular to it (None if parallel)."""
+    z = approach_hint - (approach_hint @ axis) * axis
+    if np.linalg.norm(z) < 1e-6:
+        return None
+    z /= np.linalg.norm(z)
+    return np.column_stack([axis, np.cross(z, axis), z])
+
+
+def _approach_candidates(axis: np.ndarray, preferred: np.ndarray | None, count: int) -> list[np.ndarray]:
+    """Rotations about the closing axis, starting from the preferred approach (or any)."""
+    base = _frame(axis, preferred) if preferred is not None else None
+    if base is None:
+        helper = np.array([0.0, 0.0, -1.0]) if abs(axis[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        base = _frame(axis, helper)
+    out = []
+    for k in range(count):
+        a = 2 * np.pi * k / count
+        # rotate z (and y) about x by a: alternate sides so near-preferred poses come first
+        a = (a + np.pi) % (2 * np.pi) - np.pi
+        c, s = np.cos(a), np.sin(a)
+        rot = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+        out.append(base @ rot)
+    out.sort(key=lambda R: -(R[:, 2] @ base[:, 2]))
+    return out
+
+
+def _collides(R: np.ndarray, centre: np.ndarray, width: float, gripper: GripperModel, cloud: np.ndarray,
+              table_height: float | None) -> bool:
+    opening = min(gripper.max_opening, width + 2 * gripper.clearance)
+    local = (cloud - centre) @ R  # object points in the grasp frame
+    for box in gripper_boxes(gripper, opening):
+        if box.contains(local).any():
+            return True
+        if table_height is not None and np.min((box.corners() @ R.T + centre)[:, 2]) < table_height:
+            return True
+    return False
+
+
+def sample_grasps(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel = GripperModel(),
+                  config: GraspConfig = GraspConfig()) -> list[Grasp]:
+    """Ranked force-closure grasps near `keypoint` on `mesh` (metres, world frame); [] if none."""
+    rng = np.random.default_rng(config.seed)
+    surface = _Surface(mesh)
+    keypoint = np.asarray(keypoint, float)
+    length = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) / 2 or 1.0  # torque scale
+    cloud = _collision_cloud(surface, rng)
+    preferred = None if config.approach is None else np.asarray(config.approach, float) / np.linalg.norm(config.approach)
+    pts, normals = surface.sample_near(keypoint, config.radius, config.contacts, rng)
+    eps = 1e-4 * length
+    found: list[Grasp] = []
+    for p1, n1 in zip(pts, normals):
+        for d in _perturbed(-n1, config.mu, config.directions, rng):
+            t, fid = surface.exits(p1[None] + eps * d[None], d[None])
+            if fid[0] < 0 or t[0] + eps > gripper.max_opening or t[0] + eps < gripper.min_opening:
+                continue
+            p2, n2 = p1 + (t[0] + eps) * d, surface.normals[fid[0]]
+            axis = (p2 - p1) / np.linalg.norm(p2 - p1)
+            # the line between the contacts in both friction cones (forces pushing inwards)
+            if not (inside_cone(axis, -n1, config.mu, config.cone_faces) and inside_cone(-axis, -n2, config.mu, config.cone_faces)):
+                continue
+            centre = (p1 + p2) / 2
+            w = np.vstack([contact_wrenches(p1, -n1, config.mu, config.cone_faces, config.torsion, centre, length),
+                           contact_wrenches(p2, -n2, config.mu, config.cone_faces, config.torsion, centre, length)])
+            quality = force_closure_quality(w)
+            if quality <= 0:
+                continue
+            for R in _approach_candidates(axis, preferred, config.approaches):
+                if _collides(R, centre, float(np.linalg.norm(p2 - p1)), gripper, cloud, config.table_height):
+                    continue
+                found.append(_scored(R, centre, p1, p2, n1, n2, quality, keypoint, preferred, config))
+                break  # the best collision-free approach for this contact pair
+    found.sort(key=lambda g: g.score)
+    return _distinct(found, config.max_grasps)
+
+
+def _collision_cloud(surface: _Surface, rng: np.random.Generator, count: int = 4000) -> np.ndarray:
+    faces = rng.choice(len(surface.areas), size=count, p=surface.areas / surface.areas.sum())
+    r1, r2 = rng.uniform(size=(2, count))
+    s = np.sqrt(r1)
+    bary = np.column_stack([1 - s, s * (1 - r2), s * r2])
+    samples = np.einsum("qc,qcd->qd", bary, surface.mesh.vertices[surface.mesh.faces[faces]])
+    return np.vstack([surface.mesh.vertices, samples])
+
+
+def _scored(R, centre, p1, p2, n1, n2, quality, keypoint, preferred, config: GraspConfig) -> Grasp:
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = R, centre
+    dist = float(min(np.linalg.norm(p1 - keypoint), np.linalg.norm(p2 - keypoint)))
+    pref = 0.0 if preferred is None else (1 - float(R[:, 2] @ preferred)) / 2
+    score = (config.weight_distance * dist / config.radius + config.weight_quality * (1 - min(quality / 0.1, 1.0))
+             + config.weight_approach * pref)
+    return Grasp(pose, float(np.linalg.norm(p2 - p1)), np.array([p1, p2]), np.array([n1, n2]), quality, dist, score)
+
+
+def _distinct(grasps: list[Grasp], count: int, min_separation: float = 0.005) -> list[Grasp]:
+    """The best grasps, skipping near-duplicates (centres closer than 5 mm with similar axes)."""
+    kept: list[Grasp] = []
+    for g in grasps:
+        if all(np.linalg.norm(g.pose[:3, 3] - k.pose[:3, 3]) > min_separation or abs(g.pose[:3, 0] @ k.pose[:3, 0]) < 0.95
+               for k in kept):
+            kept.append(g)
+        if len(kept) == count:
+            break
+    return kept

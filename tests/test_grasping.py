@@ -1,0 +1,86 @@
+"""Antipodal grasps on shapes whose antipodal pairs are known."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from demo2robot.geometry.mesh import Mesh
+from demo2robot.grasping.antipodal import GraspConfig, sample_grasps
+from demo2robot.grasping.friction import contact_wrenches, force_closure_quality, inside_cone
+from demo2robot.grasping.gripper import GripperModel
+
+
+def as_mesh(tm) -> Mesh:
+    return Mesh(np.asarray(tm.vertices, float), np.asarray(tm.faces, np.int64))
+
+
+@pytest.fixture(scope="module")
+def box():
+    """4 x 6 x 10 cm box standing on a table at z = 0."""
+    tm = trimesh.creation.box(extents=(0.04, 0.06, 0.10))
+    tm.apply_translation([0, 0, 0.05])
+    return as_mesh(trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(tm.vertices, tm.faces, 0.01)))
+
+
+@pytest.fixture(scope="module")
+def cylinder():
+    """Radius 2 cm, 12 cm tall, axis z, standing on the table."""
+    tm = trimesh.creation.cylinder(radius=0.02, height=0.12, sections=48)
+    tm.apply_translation([0, 0, 0.06])
+    return as_mesh(trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(tm.vertices, tm.faces, 0.006)))  # small faces near any keypoint
+
+
+def test_cone_membership_and_force_closure_of_an_antipodal_pair():
+    n = np.array([1.0, 0.0, 0.0])
+    assert inside_cone(n, n, 0.5) and inside_cone(n + [0, 0.4, 0], n, 0.5)
+    assert not inside_cone(n + [0, 0.6, 0], n, 0.5) and not inside_cone(-n, n, 0.5)
+    c = np.zeros(3)
+    p1, p2 = np.array([-0.02, 0, 0]), np.array([0.02, 0, 0])
+    opposed = np.vstack([contact_wrenches(p1, n, 0.5, 8, 0.005, c, 0.05), contact_wrenches(p2, -n, 0.5, 8, 0.005, c, 0.05)])
+    assert force_closure_quality(opposed) > 0
+    same_side = np.vstack([contact_wrenches(p1, n, 0.5, 8, 0.005, c, 0.05), contact_wrenches(p2, n, 0.5, 8, 0.005, c, 0.05)])
+    assert force_closure_quality(same_side) <= 0
+
+
+def test_box_grasps_close_across_the_narrow_faces(box):
+    key = np.array([0.02, 0.0, 0.085])  # high on a +x face: 4 cm fingers reach it from above
+    grasps = sample_grasps(box, key, GripperModel(), GraspConfig(approach=[0, 0, -1], table_height=0.0))
+    assert grasps, "no grasp on a box face"
+    best = grasps[0]
+    assert abs(abs(best.pose[0, 0]) - 1) < 0.05  # closing axis along x
+    assert best.width == pytest.approx(0.04, abs=0.003)
+    assert best.quality > 0 and best.distance < 0.02
+    R = best.pose[:3, :3]
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    assert best.approach @ np.array([0, 0, -1.0]) > 0.9  # the preferred top-down approach was feasible
+    # at mid-height the fingers are too short to reach from above without the palm hitting the top
+    low = sample_grasps(box, np.array([0.02, 0.0, 0.05]), GripperModel(), GraspConfig(approach=[0, 0, -1], table_height=0.0))
+    assert low and all(g.approach @ np.array([0, 0, -1.0]) < 0.9 for g in low)
+    scores = [g.score for g in grasps]
+    assert scores == sorted(scores)
+
+
+def test_box_too_wide_for_the_gripper_has_no_grasp_across_it():
+    tm = trimesh.creation.box(extents=(0.12, 0.12, 0.12))
+    grasps = sample_grasps(as_mesh(tm), np.array([0.06, 0.0, 0.0]), GripperModel(max_opening=0.085), GraspConfig(radius=0.01))
+    assert grasps == []
+
+
+def test_cylinder_grasps_pass_through_the_axis(cylinder):
+    key = np.array([0.02, 0.0, 0.08])
+    grasps = sample_grasps(cylinder, key, GripperModel(), GraspConfig(approach=[-1, 0, 0], table_height=0.0))
+    assert grasps
+    for g in grasps[:5]:
+        assert g.width == pytest.approx(0.04, abs=0.004)
+        mid = g.pose[:3, 3]
+        assert np.hypot(mid[0], mid[1]) < 0.004  # the contact line crosses the axis
+        assert abs(g.pose[2, 0]) < 0.3  # closing roughly horizontal
+
+
+def test_table_rules_out_approaches_from_below(cylinder):
+    key = np.array([0.02, 0.0, 0.01])  # 1 cm above the table
+    from_below = GraspConfig(approach=[0, 0, 1], table_height=0.0, approaches=1)
+    assert sample_grasps(cylinder, key, GripperModel(), from_below) == []
+    free = GraspConfig(approach=[0, 0, 1], approaches=1)  # no table: the same grasp is allowed
+    assert sample_grasps(cylinder, key, GripperModel(), free)
