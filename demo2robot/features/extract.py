@@ -98,7 +98,7 @@ def resolve_features(config: FeatureConfig) -> Extractor:
     return _resolve(config.model_dump_json())
 
 
-@lru_cache(maxsize=4)
+@lru_cache(maxsize=32)  # one entry per feature configuration a process uses (bench ablations: ~6)
 def _resolve(config_json: str) -> Extractor:
     config = FeatureConfig.model_validate_json(config_json)
     kind = config.kind
