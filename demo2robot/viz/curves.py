@@ -12,8 +12,13 @@ from demo2robot.viz.render import figure, save_figure
 def plot_accuracy_curves(curves: dict[str, np.ndarray], thresholds: np.ndarray, path: str | Path, title: str = "") -> Path:
     fig = figure(6.4, 4.4)
     ax = fig.add_subplot(1, 1, 1)
-    for name, curve in curves.items():
-        ax.plot(thresholds, curve, label=f"{name} (AUC {curve.mean():.3f})", linewidth=2)
+    import matplotlib
+
+    # tab10 repeats after ten lines, and ablation runs draw more than ten
+    palette = matplotlib.colormaps["tab10" if len(curves) <= 10 else "tab20"].colors
+    for i, (name, curve) in enumerate(curves.items()):
+        ax.plot(thresholds, curve, label=f"{name} (AUC {curve.mean():.3f})", linewidth=2, color=palette[i % len(palette)],
+                linestyle="-" if i < len(palette) else "--")
     ax.set_xlabel("normalised geodesic error threshold")
     ax.set_ylabel("fraction of correspondences within threshold")
     ax.set_xlim(thresholds[0], thresholds[-1])
