@@ -17,8 +17,7 @@ from demo2robot.training.losses import preservation_loss, semantic_distance_loss
 
 def ops_of(v, f, k=40):
     basis = spectral_basis(v, f, k)
-    g = tangent_gradients(v, f)
-    return basis, MeshOperators.build(basis.evals, basis.evecs, basis.mass, g.grad_x, g.grad_y)
+    return basis, MeshOperators.of_mesh(basis, v, f)
 
 
 @pytest.fixture(scope="module")

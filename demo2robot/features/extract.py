@@ -8,6 +8,7 @@ stages on one mesh and records their timings.
 from __future__ import annotations
 
 import logging
+from contextlib import nullcontext
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -22,7 +23,6 @@ from demo2robot.features.config import GEOMETRIC_KINDS, FeatureConfig, RenderCon
 from demo2robot.features.lifting import Lifted, lift_features
 from demo2robot.features.render import View, cameras_for, render_views, view_directions
 from demo2robot.geometry.descriptors import area_normalise, geometric_features
-from demo2robot.geometry.gradients import tangent_gradients
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.spectral import SpectralBasis
 from demo2robot.refine.checkpoint import load_checkpoint, shipped_checkpoint
@@ -62,11 +62,11 @@ class Extractor:
             if self.refiner is None:
                 return fmap_scaled(lifted.features, basis.mass)
             inputs = refiner_inputs(lifted.features, basis, vertices, self.refiner.config)
-            grads = tangent_gradients(vertices, faces)
-            ops = MeshOperators.build(basis.evals, basis.evecs, basis.mass, grads.grad_x, grads.grad_y)
+            ops = MeshOperators.of_mesh(basis, vertices, faces)
             return fmap_scaled(self.refiner.features(inputs, ops), basis.mass)
 
-    def lift(self, vertices: np.ndarray, appearance: Mesh | None, timed: Timer, directions: np.ndarray | None = None) -> Lifted:
+    def lift(self, vertices: np.ndarray, appearance: Mesh | None, timed: Timer = lambda stage: nullcontext(),
+             directions: np.ndarray | None = None) -> Lifted:
         rc = self.config.render
         with timed("render"):
             views = render(appearance, rc, directions)

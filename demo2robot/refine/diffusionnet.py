@@ -17,6 +17,9 @@ import scipy.sparse as sp
 import torch
 from torch import nn
 
+from demo2robot.geometry.gradients import tangent_gradients
+from demo2robot.geometry.spectral import SpectralBasis
+
 
 @dataclass
 class MeshOperators:
@@ -29,9 +32,12 @@ class MeshOperators:
     grad_y: torch.Tensor
 
     @staticmethod
-    def build(evals: np.ndarray, evecs: np.ndarray, mass: np.ndarray, grad_x: sp.spmatrix, grad_y: sp.spmatrix) -> "MeshOperators":
-        return MeshOperators(torch.as_tensor(evals, dtype=torch.float32), torch.as_tensor(evecs, dtype=torch.float32),
-                             torch.as_tensor(mass, dtype=torch.float32), _sparse(grad_x), _sparse(grad_y))
+    def of_mesh(basis: SpectralBasis, vertices: np.ndarray, faces: np.ndarray) -> "MeshOperators":
+        """From the mesh's (cached) spectral basis and its (cached) tangent gradient operators."""
+        grads = tangent_gradients(vertices, faces)
+        return MeshOperators(torch.as_tensor(basis.evals, dtype=torch.float32),
+                             torch.as_tensor(basis.evecs, dtype=torch.float32),
+                             torch.as_tensor(basis.mass, dtype=torch.float32), _sparse(grads.grad_x), _sparse(grads.grad_y))
 
 
 def _sparse(m: sp.spmatrix) -> torch.Tensor:

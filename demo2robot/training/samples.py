@@ -13,7 +13,6 @@ from scipy.spatial.transform import Rotation
 
 from demo2robot.datasets.densecorr3d import Instance
 from demo2robot.features.extract import Extractor
-from demo2robot.geometry.gradients import tangent_gradients
 from demo2robot.geometry.mesh import Mesh, clean, keep_faces
 from demo2robot.geometry.prepare import PreparedMesh, prepare_mesh
 from demo2robot.geometry.spectral import SpectralBasis, spectral_basis
@@ -48,12 +47,6 @@ class Sample:
 
     def with_inputs(self, config: RefinerConfig) -> "Sample":
         return replace(self, inputs=refiner_inputs(self.lifted, self.basis, self.vertices, config))
-
-
-def _no_timer(stage: str):
-    from contextlib import nullcontext
-
-    return nullcontext()
 
 
 def slice_half(mesh: Mesh, direction: np.ndarray) -> Mesh:
@@ -95,9 +88,8 @@ def make_sample(instance: Instance, extractor: Extractor, rng: np.random.Generat
     simple_v = prepared.transform.apply(simple.vertices)
     labels = instance.labels[cKDTree(simple_v).query(v)[1]]
     basis = spectral_basis(v, f, BASIS_SIZE)
-    grads = tangent_gradients(v, f)
     shown = replace(appearance, vertices=prepared.transform.apply(appearance.vertices))
-    lifted = extractor.lift(v, shown, _no_timer, directions)
-    ops = MeshOperators.build(basis.evals, basis.evecs, basis.mass, grads.grad_x, grads.grad_y)
+    lifted = extractor.lift(v, shown, directions=directions)
+    ops = MeshOperators.of_mesh(basis, v, f)
     return Sample(instance.id, instance.category, prepared, v, f, basis, ops, lifted.features, lifted.views_seen > 0, labels,
                   instance.group_distances())
