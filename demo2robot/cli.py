@@ -338,7 +338,7 @@ def counter_progress(description: str) -> Iterator:
 @dataset_app.command("synth")
 def dataset_synth(
     out: Path = typer.Option(..., "--out", "-o", help="dataset root to write"),
-    categories: Optional[str] = typer.Option(None, help="comma-separated categories (default: all)"),
+    categories: Optional[str] = typer.Option(None, help="comma-separated categories (default: the benchmark's 13; task objects by name)"),
     instances: int = typer.Option(8, help="instances per category (held-out categories: --held-out-instances)"),
     held_out_instances: int = typer.Option(6, help="instances per held-out category (all test)"),
     seed: int = typer.Option(0, help="dataset seed"),
@@ -346,11 +346,12 @@ def dataset_synth(
     """Synthetic textured categories with semantic groups, in the DenseCorr3D layout."""
     from demo2robot.datasets.synthetic.categories import CATEGORIES
     from demo2robot.datasets.synthetic.generate import generate_dataset
+    from demo2robot.datasets.synthetic.task_objects import ALL_CATEGORIES
 
     names = _csv(categories)
-    unknown = [n for n in names or [] if n not in CATEGORIES]
+    unknown = [n for n in names or [] if n not in ALL_CATEGORIES]
     if unknown:
-        raise InputError(None, f"unknown categories: {', '.join(unknown)} (known: {', '.join(CATEGORIES)})")
+        raise InputError(None, f"unknown categories: {', '.join(unknown)} (known: {', '.join(ALL_CATEGORIES)})")
     if instances < 1 or held_out_instances < 1:
         raise InputError(None, "--instances and --held-out-instances must be at least 1")
     if out.exists() and not out.is_dir():
@@ -441,6 +442,147 @@ def bench(
         typer.echo(f"markdown: {write_text(markdown_out, markdown(result))}")
     if plot:
         typer.echo(f"plot: {plot_accuracy_curves(result.curves, AUC_THRESHOLDS, plot, result.report.suite)}")
+
+
+@app.command()
+def record(
+    out: Path = typer.Option(..., "--out", "-o", help="MCAP file to write"),
+    camera: str = typer.Option("sim", help="realsense | sim"),
+    seconds: Optional[float] = typer.Option(None, help="stop after this long (at --fps)"),
+    frames: Optional[int] = typer.Option(None, help="stop after this many frames"),
+    fps: float = typer.Option(10.0, help="frame rate (sim: the stamps' spacing; realsense: 6, 15, 30)"),
+    scene: str = typer.Option("banana", help="sim scene: banana or one of the six task names"),
+    task: Optional[str] = typer.Option(None, help="task name for the metadata (default: the scene's task)"),
+    role: str = typer.Option("demo", help="sim: demo (scan orbit, then the hand) | target (orbit scan only)"),
+    color_format: str = typer.Option("jpeg", help="jpeg | png | rgb8"),
+    tf: Optional[bool] = typer.Option(None, "--tf/--no-tf", help="sim: publish /tf camera poses (default: targets)"),
+    scan_frames: int = typer.Option(20, help="sim: frames of the orbit scan"),
+    seed: int = typer.Option(0, help="sim: noise seed"),
+) -> None:
+    """Record RGB-D into MCAP (Foxglove schemas). Ctrl-C or SIGTERM finishes the file properly."""
+    import signal
+
+    from demo2robot.simulation.tasks import SCENES
+
+    if out.suffix.lower() != ".mcap":
+        raise InputError(out, "output file must end in .mcap")
+    if color_format not in ("jpeg", "png", "rgb8"):
+        raise InputError(None, f"--color-format must be jpeg, png or rgb8, not {color_format!r}")
+    if fps <= 0 or (frames is not None and frames < 1) or (seconds is not None and seconds <= 0):
+        raise InputError(None, "--fps, --frames and --seconds must be positive")
+    limit = frames if frames is not None else (int(round(seconds * fps)) if seconds is not None else None)
+    stop = {"signal": None}
+
+    def on_signal(signum, _frame):
+        stop["signal"] = signal.Signals(signum).name
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    t0 = time.perf_counter()
+    try:
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err,
+                      transient=True) as bar:
+            job = bar.add_task("recording", total=None)
+
+            def progress(k, n):
+                bar.update(job, description=f"recording: frame {k}" + (f"/{n}" if n else ""))
+
+            if camera == "sim":
+                from demo2robot.simulation.record import SimConfig, record_sim
+                if scene not in SCENES:
+                    raise InputError(None, f"unknown scene {scene!r} (known: {', '.join(SCENES)})")
+                if role not in ("demo", "target"):
+                    raise InputError(None, f"--role must be demo or target, not {role!r}")
+                cfg = SimConfig(scene=scene, role=role, scan_frames=scan_frames, fps=fps, max_frames=limit,
+                                color_format=color_format, camera_tf=tf, seed=seed)
+                n = record_sim(out, cfg, lambda: stop["signal"] is not None, progress)
+            elif camera == "realsense":
+                from demo2robot.io.realsense import record_realsense
+                n = record_realsense(out, limit, int(fps), task or "", lambda: stop["signal"] is not None, progress,
+                                     color_format=color_format)
+            else:
+                raise InputError(None, f"unknown camera {camera!r} (realsense or sim)")
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+    how = f" (stopped by {stop['signal']})" if stop["signal"] else ""
+    typer.echo(f"wrote {n} frames to {out} in {time.perf_counter() - t0:.1f} s{how}")
+
+
+def _perception_config(hands: str, odometry: str, no_tf: bool):
+    from dataclasses import replace
+
+    from demo2robot.perception.frames import PerceptionConfig
+    from demo2robot.perception.odometry import OdometryConfig
+
+    if odometry not in ("rgbd", "kiss-icp"):
+        raise InputError(None, f"--odometry must be rgbd or kiss-icp, not {odometry!r}")
+    if hands not in ("skin", "mediapipe"):
+        raise InputError(None, f"--hands must be skin or mediapipe, not {hands!r}")
+    return replace(PerceptionConfig(), hands=hands, odometry=OdometryConfig(method=odometry), use_tf=not no_tf)
+
+
+@contextmanager
+def _stages(description: str) -> Iterator:
+    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err,
+                  transient=True) as bar:
+        job = bar.add_task(description, total=None)
+        yield lambda stage, k, n: bar.update(job, description=f"{description}: {stage} {k}/{n}")
+
+
+@app.command()
+def demo(
+    recording: Path = typer.Argument(..., help="demo recording (.mcap)"),
+    out: Path = typer.Option(..., "--out", "-o", help="folder for template.ply, contacts.json, contacts.png"),
+    hands: str = typer.Option("skin", help="hand detector: skin (offline) | mediapipe (optional extra)"),
+    odometry: str = typer.Option("rgbd", help="camera motion without /tf: rgbd (open3d) | kiss-icp"),
+    no_tf: bool = typer.Option(False, "--no-tf", help="ignore /tf camera poses, use odometry"),
+    as_json: bool = typer.Option(False, "--json", help="print contacts.json to stdout"),
+) -> None:
+    """Hand-object contacts of a human demo, traced back to the first frame, and the fused template mesh."""
+    from demo2robot.io.recording import read_recording
+    from demo2robot.perception.demo import process_demo
+    from demo2robot.perception.outputs import write_demo
+
+    config = _perception_config(hands, odometry, no_tf)
+    if out.exists() and not out.is_dir():
+        raise InputError(out, "exists and is not a folder")
+    t0 = time.perf_counter()
+    rec = read_recording(recording)
+    if rec.truncated:
+        err.print(f"demo2robot: warning: {recording} has no MCAP footer (recording was killed); "
+                  f"using its {len(rec.frames)} complete frames", markup=False)
+    with _stages("demo") as report:
+        result = process_demo(rec, config, report)
+    summary = write_demo(result, out, rec.intrinsics)
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        typer.echo(f"{len(result.contacts)} contacts on {len(result.templates)} template(s) -> {out} "
+                   f"({time.perf_counter() - t0:.1f} s; poses: {'/tf' if result.frame != 'camera_0' else odometry})")
+
+
+@app.command()
+def scan(
+    recording: Path = typer.Argument(..., help="target scan recording (.mcap)"),
+    out: Path = typer.Option(..., "--out", "-o", help="target mesh to write (.ply)"),
+    all_objects: bool = typer.Option(False, "--all", help="also write every other object as <out>_<k>.ply"),
+    odometry: str = typer.Option("rgbd", help="camera motion without /tf: rgbd (open3d) | kiss-icp"),
+    no_tf: bool = typer.Option(False, "--no-tf", help="ignore /tf camera poses, use odometry"),
+) -> None:
+    """Fuse the scanned target object (camera poses from /tf when the recording has them)."""
+    from demo2robot.io.recording import read_recording
+    from demo2robot.perception.outputs import write_scan
+    from demo2robot.perception.scan import process_scan
+
+    _check_output(out, ".ply")
+    config = _perception_config("skin", odometry, no_tf)
+    t0 = time.perf_counter()
+    rec = read_recording(recording)
+    with _stages("scan") as report:
+        result = process_scan(rec, config, report)
+    paths = write_scan(result, out, all_objects)
+    typer.echo(f"target: {result.target.n_vertices} vertices in frame {result.frame!r} -> "
+               f"{', '.join(map(str, paths))} ({len(result.objects)} object(s), {time.perf_counter() - t0:.1f} s)")
 
 
 @app.command("show-map")

@@ -26,6 +26,7 @@ import numpy as np
 import trimesh
 
 from demo2robot.datasets.synthetic.categories import CATEGORIES, Category
+from demo2robot.datasets.synthetic.task_objects import ALL_CATEGORIES
 from demo2robot.geometry.mesh import Mesh, clean
 from demo2robot.geometry.remesh import remesh_to_budget
 from demo2robot.io.atomic import atomic_output
@@ -119,13 +120,13 @@ def generate_dataset(
     """Write the categories into `root`; a category folder appears only when complete."""
     root = Path(root)
     names = list(categories) if categories else list(CATEGORIES)
-    unknown = [n for n in names if n not in CATEGORIES]
+    unknown = [n for n in names if n not in ALL_CATEGORIES]
     if unknown:
-        raise ValueError(f"unknown categories: {', '.join(unknown)} (known: {', '.join(CATEGORIES)})")
+        raise ValueError(f"unknown categories: {', '.join(unknown)} (known: {', '.join(ALL_CATEGORIES)})")
     root.mkdir(parents=True, exist_ok=True)
     splits: dict[str, list[str]] = {"train": [], "val": [], "test": []}
     for name in names:
-        cat = CATEGORIES[name]
+        cat = ALL_CATEGORIES[name]
         n = held_out_instances if cat.held_out else instances
         final = root / name
         marker = final / ".complete"
@@ -148,8 +149,8 @@ def generate_dataset(
     for split, ids in splits.items():
         with atomic_output(root / f"{split}_files.txt") as tmp:
             tmp.write_text("".join(f"{i}\n" for i in ids))
-    meta = {name: {"groups": list(CATEGORIES[name].group_names), "held_out": CATEGORIES[name].held_out,
-                   "family": CATEGORIES[name].family} for name in names}
+    meta = {name: {"groups": list(ALL_CATEGORIES[name].group_names), "held_out": ALL_CATEGORIES[name].held_out,
+                   "family": ALL_CATEGORIES[name].family} for name in names}
     with atomic_output(root / "categories.json") as tmp:
         tmp.write_text(json.dumps(meta, indent=1))
     return root

@@ -1,0 +1,76 @@
+"""Hand-object contacts in one frame, and contact events over a recording.
+
+A pixel of an object is touched when it lies in a thin ring around the hand mask and its depth agrees
+with the hand's depth there (the hand is at the object, not passing in front of it). The paper samples
+contact points where hand and object regions overlap in contact frames (section 6.2); with depth we can
+also reject overlaps that are only occlusions.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    fringe_px: int = 2  # the hand's own unclassified edge pixels: never object
+    ring_px: int = 6  # how far from the hand mask an object pixel may be (pixels at 320x240)
+    depth_tolerance: float = 0.01  # m between the hand's and the object's depth at the contact
+    min_blob_px: int = 60  # object pixels must belong to a blob this large (not a sliver beside the hand)
+    min_pixels: int = 10  # fewer touching pixels is not a contact
+    max_gap: int = 2  # frames without contact inside one event
+    merge_distance: float = 0.02  # m: consecutive events on one object this close are one contact
+
+
+def touching_pixels(depth: np.ndarray, hand: np.ndarray, above: np.ndarray, config: ContactConfig) -> np.ndarray:
+    """Flat indices of object pixels (above the table, not hand) that the hand touches in this frame."""
+    import cv2
+    if not hand.any():
+        return np.zeros(0, np.int64)
+    h8 = hand.astype(np.uint8)
+    fringe = cv2.dilate(h8, np.ones((2 * config.fringe_px + 1,) * 2, np.uint8)).astype(bool)
+    objects = (above & ~fringe & (depth > 0)).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(objects, connectivity=8)
+    objects = (stats[:, 4] >= config.min_blob_px)[labels] & (labels > 0)
+    k = np.ones((2 * config.ring_px + 1, 2 * config.ring_px + 1), np.uint8)
+    near = cv2.dilate(h8, k).astype(bool) & objects
+    if not near.any():
+        return np.zeros(0, np.int64)
+    hand_valid = hand & (depth > 0)
+    d_max = cv2.dilate(np.where(hand_valid, depth, 0).astype(np.float32), k)
+    d_min = cv2.erode(np.where(hand_valid, depth, 100.0).astype(np.float32), k)
+    ok = near & (depth >= d_min - config.depth_tolerance) & (depth <= d_max + config.depth_tolerance)
+    return np.flatnonzero(ok)
+
+
+def fingertip(hand_points: np.ndarray, heights: np.ndarray) -> np.ndarray | None:
+    """The hand's lowest point above the table (camera frame): a hand reaching down onto a tabletop object
+    touches it first with the finger that reaches furthest down; the other fingers rest higher."""
+    if len(hand_points) < 10:
+        return None
+    low = np.argsort(heights)[: max(3, len(heights) // 200)]  # a few lowest points, against depth noise
+    return np.median(hand_points[low], axis=0)
+
+
+def contact_point(touch_points: np.ndarray, tip: np.ndarray | None, radius: float = 0.03, nearest: int = 8) -> np.ndarray:
+    """Median of the touching points closest to the fingertip (all of them when none is within `radius`)."""
+    if tip is not None:
+        d = np.linalg.norm(touch_points - tip, axis=1)
+        if (d < radius).sum() >= 3:
+            touch_points = touch_points[np.argsort(d)[:nearest]]
+    return np.median(touch_points, axis=0)
+
+
+def events(counts: list[int], config: ContactConfig) -> list[tuple[int, int]]:
+    """[start, end] frame ranges (inclusive) where contact lasts, allowing short gaps."""
+    out: list[list[int]] = []
+    for i, n in enumerate(counts):
+        if n < config.min_pixels:
+            continue
+        if out and i - out[-1][1] <= config.max_gap + 1:
+            out[-1][1] = i
+        else:
+            out.append([i, i])
+    return [(a, b) for a, b in out]

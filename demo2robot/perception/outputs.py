@@ -1,0 +1,69 @@
+"""Files a demo or a scan leaves behind: coloured meshes (PLY), contacts.json and contacts.png.
+Every file is written under a temporary name and renamed when complete."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from demo2robot.geometry.rigid import inverse, transform
+from demo2robot.io.atomic import atomic_output
+from demo2robot.io.meshes import save_mesh
+from demo2robot.io.recording import Intrinsics
+from demo2robot.perception.demo import Demo
+from demo2robot.perception.pointcloud import project
+from demo2robot.perception.scan import Scan
+
+
+def template_name(k: int) -> str:
+    return "template.ply" if k == 0 else f"template_{k}.ply"
+
+
+def write_demo(demo: Demo, out: Path, intr: Intrinsics) -> dict:
+    out.mkdir(parents=True, exist_ok=True)
+    for k, mesh in enumerate(demo.templates):
+        save_mesh(mesh, out / template_name(k))  # atomic itself
+    summary = {
+        "recording": demo.recording, "frame": demo.frame, "hands": demo.hands_backend,
+        "fused_frames": demo.fused_frames, "frames_with_hand": demo.hand_frames,
+        "templates": [{"index": k, "mesh": template_name(k), "vertices": m.n_vertices} for k, m in enumerate(demo.templates)],
+        "contacts": [{"id": c.index, "template": c.object, "mesh": template_name(c.object),
+                      "position": [round(float(x), 6) for x in c.position], "vertex": c.vertex,
+                      "frame_index": c.frame, "frames": list(c.frames), "confidence": c.confidence}
+                     for c in demo.contacts],
+    }
+    with atomic_output(out / "contacts.png") as tmp:
+        _draw_contacts(demo, intr, tmp)
+    with atomic_output(out / "contacts.json") as tmp:
+        tmp.write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def _draw_contacts(demo: Demo, intr: Intrinsics, path: Path) -> None:
+    import cv2
+    img = np.ascontiguousarray(demo.first_color[..., ::-1])
+    scale = max(1, int(round(640 / img.shape[1])))
+    img = cv2.resize(img, (img.shape[1] * scale, img.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
+    if demo.contacts:
+        cam = transform(inverse(demo.camera_poses[0]), np.array([c.position for c in demo.contacts]))
+        uv, z = project(cam, intr)
+        palette = [(0, 0, 255), (255, 0, 0), (0, 200, 0), (0, 200, 255), (255, 0, 255)]
+        for c, (u, v), zz in zip(demo.contacts, uv * scale, z):
+            if zz <= 0 or not np.isfinite(u):
+                continue
+            col = palette[c.index % len(palette)]
+            cv2.circle(img, (int(u), int(v)), 7, col, 2, cv2.LINE_AA)
+            cv2.putText(img, f"{c.index} ({c.confidence:.2f})", (int(u) + 9, int(v) - 9), cv2.FONT_HERSHEY_SIMPLEX,
+                        0.5, col, 1, cv2.LINE_AA)
+    ok, buf = cv2.imencode(".png", img)
+    path.write_bytes(buf.tobytes())
+
+
+def write_scan(scan: Scan, out: Path, all_objects: bool) -> list[Path]:
+    paths = [save_mesh(scan.target, out)]
+    if all_objects:
+        for k, mesh in enumerate(scan.objects[1:], start=1):
+            paths.append(save_mesh(mesh, out.with_name(f"{out.stem}_{k}{out.suffix}")))
+    return paths

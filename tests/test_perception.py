@@ -1,0 +1,152 @@
+"""Demo and scan processing replayed from the bundled recordings, against their ground truth."""
+
+import json
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from demo2robot.evaluation.perception import contact_errors, gt_to_output, object_world_mesh, surface_error
+from demo2robot.io.meshes import load_mesh
+from demo2robot.io.recording import copy_recording, read_ground_truth, read_recording
+
+RECORDINGS = Path(__file__).resolve().parents[1] / "recordings"
+DEMO = RECORDINGS / "peel_banana_demo.mcap"
+TARGET = RECORDINGS / "peel_banana_target.mcap"
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "demo2robot", *map(str, args)], capture_output=True, text=True)
+
+
+def _chamfer(mesh, path, frame):
+    rec, gt = read_recording(path), read_ground_truth(path)
+    truth = object_world_mesh(gt, "banana", rec.frames[0].stamp_ns)
+    cams = [gt.camera_pose_at(f.stamp_ns) for f in rec.frames]
+    return surface_error(mesh, truth, gt_to_output(rec, gt, frame), cams, rec.intrinsics, n=6000)
+
+
+def test_bundled_recordings_exist_and_fit_the_size_budget():
+    files = sorted(RECORDINGS.glob("*.mcap"))
+    tasks = {"peel_banana", "flower_arrangement", "place_shoes", "decorate_christmas_tree", "pull_out_carrot",
+             "point_object_parts_with_pen"}
+    assert {f.name for f in files} == {f"{t}_{r}.mcap" for t in tasks for r in ("demo", "target")}
+    assert sum(f.stat().st_size for f in files) <= 30_000_000
+    for f in files:
+        rec = read_recording(f, allow_truncated=False)
+        assert rec.metadata.task in tasks and (rec.pose_frame is not None) == f.name.endswith("_target.mcap")
+
+
+@pytest.fixture(scope="module")
+def demo_out(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    proc = run_cli("demo", DEMO, "--out", out, "--json")
+    assert proc.returncode == 0, proc.stderr
+    return out, json.loads(proc.stdout)
+
+
+def test_demo_replay_meets_the_accuracy_goals(demo_out):
+    out, summary = demo_out
+    assert {p.name for p in out.iterdir()} == {"template.ply", "contacts.json", "contacts.png"}
+    assert json.loads((out / "contacts.json").read_text()) == summary
+    assert summary["frame"] == "camera_0" and len(summary["contacts"]) == 2
+    template = load_mesh(out / "template.ply")
+    assert template.vertex_colors is not None
+    err = _chamfer(template, DEMO, summary["frame"])
+    assert err.chamfer < 0.003 and err.seen_fraction > 0.5
+    rec, gt = read_recording(DEMO), read_ground_truth(DEMO)
+    found = [np.array(c["position"]) for c in summary["contacts"]]
+    errors = contact_errors(rec, gt, summary["frame"], found)
+    assert max(errors) < 0.015, errors  # goal 1 cm; measured 6.5 and 9.3 mm
+    for c, p in zip(summary["contacts"], found):
+        np.testing.assert_allclose(template.vertices[c["vertex"]], p, atol=1e-5)  # on the template surface
+        assert 0 < c["confidence"] <= 1
+
+
+def test_ground_truth_topics_do_not_change_the_outputs(demo_out, tmp_path):
+    out, summary = demo_out
+    stripped = copy_recording(DEMO, tmp_path / "stripped.mcap")
+    proc = run_cli("demo", stripped, "--out", tmp_path / "d")
+    assert proc.returncode == 0, proc.stderr
+    again = json.loads((tmp_path / "d" / "contacts.json").read_text())
+    assert {**again, "recording": None} == {**summary, "recording": None}
+    assert (tmp_path / "d" / "template.ply").read_bytes() == (out / "template.ply").read_bytes()
+
+
+def test_scan_uses_tf_poses_and_meets_the_goal(tmp_path):
+    proc = run_cli("scan", TARGET, "--out", tmp_path / "target.ply")
+    assert proc.returncode == 0, proc.stderr
+    assert "frame 'world'" in proc.stdout
+    err = _chamfer(load_mesh(tmp_path / "target.ply"), TARGET, "world")
+    assert err.chamfer < 0.003
+
+
+def test_scan_without_tf_falls_back_to_odometry(tmp_path):
+    from demo2robot.perception.frames import PerceptionConfig
+    from demo2robot.perception.scan import process_scan
+    stripped = copy_recording(TARGET, tmp_path / "no_tf.mcap", drop_topics=("/tf",))
+    rec = read_recording(stripped)
+    assert rec.pose_frame is None
+    scan = process_scan(rec, PerceptionConfig())
+    assert scan.frame == "camera_0"
+    assert _chamfer(scan.target, TARGET, "camera_0").chamfer < 0.003
+
+
+def _one_line_error(proc, *needles):
+    assert proc.returncode == 2, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+def test_no_hand_and_no_contact_are_clean_errors(tmp_path):
+    out = tmp_path / "no_hand"
+    _one_line_error(run_cli("demo", TARGET, "--out", out), TARGET.name, "no hand found")
+    assert not out.exists() or not any(out.iterdir())
+    # the hand reaches in but the recording stops before it touches the banana
+    short = tmp_path / "short.mcap"
+    proc = run_cli("record", "--scene", "banana", "--frames", 25, "--out", short)
+    assert proc.returncode == 0, proc.stderr
+    out = tmp_path / "no_contact"
+    _one_line_error(run_cli("demo", short, "--out", out), "short.mcap", "no hand-object contact")
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_skin_detector_finds_the_hand_and_not_the_objects():
+    from demo2robot.perception.hands import SkinHandDetector
+    from demo2robot.simulation.rgbd import render_rgbd
+    from demo2robot.simulation.scene import TaskScene
+    from demo2robot.simulation.tasks import TASKS
+    from demo2robot.io.recording import Intrinsics
+    intr = Intrinsics.pinhole(320, 240, 307.0)
+    for name in ("place_shoes", "pull_out_carrot", "peel_banana"):  # a red shoe, an orange carrot, a yellow banana
+        scene = TaskScene(TASKS[name], "demo")
+        state = scene.timeline(20, 10)[26]  # holding the first contact
+        surfaces = scene.surfaces(state)
+        render = render_rgbd(surfaces, intr, state.camera)
+        hand_id = [s.name for s in surfaces].index("hand")
+        truth = render.surface_ids == hand_id
+        found = SkinHandDetector().mask(render.color, render.surface_ids >= 1)
+        assert (found & truth).sum() / truth.sum() > 0.9
+        assert (found & ~truth).sum() < 0.05 * truth.sum()
+
+
+def test_rgbd_odometry_tracks_the_orbit_and_kiss_icp_is_configured_for_tabletop_range():
+    from demo2robot.geometry.rigid import inverse
+    from demo2robot.perception.frames import PerceptionConfig, analyse_frames, camera_poses
+    from demo2robot.perception.odometry import OdometryConfig
+    rec, gt = read_recording(TARGET), read_ground_truth(TARGET)
+    cfg = replace(PerceptionConfig(), use_tf=False)
+    analysis = analyse_frames(rec, cfg)
+    T0 = gt.camera_pose_at(rec.frames[0].stamp_ns)
+    truth = [inverse(T0) @ gt.camera_pose_at(f.stamp_ns) for f in rec.frames]
+    poses, frame = camera_poses(rec, analysis, cfg)
+    assert frame == "camera_0"
+    assert max(np.linalg.norm(p[:3, 3] - t[:3, 3]) for p, t in zip(poses, truth)) < 0.005
+    # kiss-icp on the first frames (it needs small steps: 18 degrees per frame is beyond it, see RESULTS.md)
+    kiss, _ = camera_poses(rec, analysis, replace(cfg, odometry=OdometryConfig(method="kiss-icp")))
+    assert len(kiss) == len(rec.frames) and np.allclose(kiss[0], np.eye(4))
