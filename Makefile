@@ -5,7 +5,7 @@ STAMP := $(VENV)/.installed
 BIN   := $(VENV)/bin
 OUT   ?= outputs/quickstart
 
-.PHONY: demo test setup bench clean
+.PHONY: demo test test-all quickstart setup bench recordings clean
 
 setup: $(STAMP)
 
@@ -13,11 +13,21 @@ $(STAMP): pyproject.toml scripts/setup_env.sh scripts/ensure_system_libs.py
 	bash scripts/setup_env.sh
 	@touch $@
 
+# the main job: the peel-banana dry run from the bundled recordings (nothing moves)
 demo: $(STAMP)
+	$(BIN)/demo2robot execute recipes/peel_banana.yaml --dry-run --log outputs/peel_banana/run.mcap
+
+quickstart: $(STAMP)
 	$(BIN)/demo2robot quickstart --out $(OUT)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q -m ""
+
+recordings: $(STAMP)
+	$(BIN)/python scripts/make_recordings.py
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_fmap.py

@@ -9,6 +9,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Optional
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
@@ -451,7 +452,7 @@ def record(
     seconds: Optional[float] = typer.Option(None, help="stop after this long (at --fps)"),
     frames: Optional[int] = typer.Option(None, help="stop after this many frames"),
     fps: float = typer.Option(10.0, help="frame rate (sim: the stamps' spacing; realsense: 6, 15, 30)"),
-    scene: str = typer.Option("banana", help="sim scene: banana or one of the six task names"),
+    scene: str = typer.Option("banana", help="sim scene: banana, one of the six task names, or charuco (hand-eye views)"),
     task: Optional[str] = typer.Option(None, help="task name for the metadata (default: the scene's task)"),
     role: str = typer.Option("demo", help="sim: demo (scan orbit, then the hand) | target (orbit scan only)"),
     color_format: str = typer.Option("jpeg", help="jpeg | png | rgb8"),
@@ -486,10 +487,14 @@ def record(
             def progress(k, n):
                 bar.update(job, description=f"recording: frame {k}" + (f"/{n}" if n else ""))
 
-            if camera == "sim":
+            if camera == "sim" and scene == "charuco":
+                from demo2robot.simulation.charuco_scene import record_charuco
+                n = record_charuco(out, frames=limit or 14, fps=fps, seed=seed,
+                                   should_stop=lambda: stop["signal"] is not None, progress=progress)
+            elif camera == "sim":
                 from demo2robot.simulation.record import SimConfig, record_sim
                 if scene not in SCENES:
-                    raise InputError(None, f"unknown scene {scene!r} (known: {', '.join(SCENES)})")
+                    raise InputError(None, f"unknown scene {scene!r} (known: {', '.join(SCENES)}, charuco)")
                 if role not in ("demo", "target"):
                     raise InputError(None, f"--role must be demo or target, not {role!r}")
                 cfg = SimConfig(scene=scene, role=role, scan_frames=scan_frames, fps=fps, max_frames=limit,
@@ -583,6 +588,115 @@ def scan(
     paths = write_scan(result, out, all_objects)
     typer.echo(f"target: {result.target.n_vertices} vertices in frame {result.frame!r} -> "
                f"{', '.join(map(str, paths))} ({len(result.objects)} object(s), {time.perf_counter() - t0:.1f} s)")
+
+
+@app.command()
+def execute(
+    recipe: Path = typer.Argument(..., help="task recipe (recipes/*.yaml)"),
+    dry_run: bool = typer.Option(False, "--dry-run", help="simulated arms; nothing moves"),
+    arm_ip: list[str] = typer.Option([], "--arm-ip", help="NAME=ADDRESS of a real arm (each arm the recipe uses)"),
+    yes: bool = typer.Option(False, "--yes", help="do not ask before moving real arms"),
+    log: Optional[Path] = typer.Option(None, "--log", help="run log (.mcap); default outputs/<task>/run.mcap"),
+    as_json: bool = typer.Option(False, "--json", help="print the run summary as JSON"),
+) -> None:
+    """The whole workflow: demo -> scan -> match -> keypoints -> grasps -> IK -> plan -> check -> stream."""
+    from demo2robot.recipes.executor import plan_recipe
+    from demo2robot.recipes.run import execute_plan, summary
+    from demo2robot.recipes.schema import load_recipe
+    from demo2robot.robot.arms.base import ArmAborted
+    from demo2robot.robot.calibration import load_calibration
+    from demo2robot.viz.execution import render_plan
+
+    rec = load_recipe(recipe)
+    cal = load_calibration(rec.path(rec.calibration))
+    addresses = {}
+    for item in arm_ip:
+        name, _, addr = item.partition("=")
+        if not name or not addr:
+            raise InputError(None, f"--arm-ip must be NAME=ADDRESS, not {item!r}")
+        addresses[name] = addr
+    used = sorted({s.arm for s in rec.steps})
+    unknown = [a for a in used if a not in cal.arms]
+    if unknown:
+        raise InputError(rec.path(rec.calibration), f"has no arm {', '.join(unknown)} (the recipe uses it)")
+    if not dry_run:
+        missing = [a for a in used if a not in addresses]
+        if missing:
+            raise InputError(None, f"real arms need an address: --arm-ip {missing[0]}=ADDRESS (or use --dry-run)")
+    log = log or Path("outputs") / rec.task / "run.mcap"
+    if log.suffix.lower() != ".mcap":
+        raise InputError(log, "run log must end in .mcap")
+    t0 = time.perf_counter()
+    with counter_progress("execute") as report:
+        plan = plan_recipe(rec, cal, report)  # every sample of every arm is checked here
+    arms = _make_arms(plan, cal, addresses, dry_run)
+    if not dry_run and not yes:
+        if not typer.confirm(f"Move {', '.join(used)} ({plan.duration:.1f} s of motion)?", default=False, err=True):
+            raise InputError(None, "not confirmed: nothing moved")
+    try:
+        reports = execute_plan(plan, arms, log)
+    except ArmAborted as exc:
+        err.print(f"demo2robot: aborted: {exc}", markup=False)
+        sys.exit(3)
+    finally:
+        for a in arms.values():
+            a.close()
+    picture = render_plan(plan, log.with_name("summary.png"))
+    data = summary(plan, reports, log)
+    data["picture"] = str(picture)
+    if as_json:
+        typer.echo(json.dumps(data, indent=2))
+    else:
+        arms_text = ", ".join(f"{n}: {r.samples} commands at {r.rate_hz:g} Hz, peak {100 * r.peak_velocity_fraction:.0f}% "
+                              f"of its velocity limit" for n, r in reports.items())
+        typer.echo(f"{rec.task}: {'dry run' if dry_run else 'executed'} in {time.perf_counter() - t0:.1f} s; "
+                   f"{arms_text}; log {log}, picture {picture}")
+
+
+def _make_arms(plan, cal, addresses: dict[str, str], dry_run: bool) -> dict:
+    from demo2robot.robot.arms.sim import SimArm
+
+    arms = {}
+    for name, setup in plan.arms.items():
+        if dry_run:
+            arms[name] = SimArm(name, setup.cal.rate_hz, setup.limits, setup.cal.home, setup.cal.gripper.max_opening)
+        elif setup.cal.model == "ur5":
+            from demo2robot.robot.arms.ur5 import UR5Arm
+            arm = UR5Arm(addresses[name], setup.cal.rate_hz, setup.cal.lookahead, setup.cal.gain)
+            arm.move_to(setup.cal.home)  # the plan starts at home
+            arms[name] = arm
+        else:
+            from demo2robot.robot.arms.a1 import A1Arm
+            arms[name] = A1Arm(addresses[name], setup.cal.rate_hz)
+    return arms
+
+
+@app.command()
+def calibrate(
+    mcap: Path = typer.Option(..., "--mcap", help="recording of ChArUco views from a wrist camera, with /arm/tool_pose"),
+    calib: Path = typer.Option(..., "--calib", help="calibration YAML to start from"),
+    arm: str = typer.Option(..., "--arm", help="the arm that carries the camera"),
+    out: Path = typer.Option(..., "--out", "-o", help="calibration YAML to write (camera_to_flange set)"),
+    method: str = typer.Option("park", help="calibrateHandEye method: park | tsai | daniilidis"),
+) -> None:
+    """Hand-eye calibration (OpenCV calibrateHandEye) of a wrist camera from ChArUco views."""
+    from demo2robot.io.recording import read_recording
+    from demo2robot.perception.handeye import hand_eye
+    from demo2robot.robot.calibration import Pose, load_calibration, save_calibration
+
+    if method not in ("park", "tsai", "daniilidis"):
+        raise InputError(None, f"--method must be park, tsai or daniilidis, not {method!r}")
+    if out.suffix.lower() not in (".yaml", ".yml"):
+        raise InputError(out, "output file must end in .yaml")
+    cal = load_calibration(calib)
+    if arm not in cal.arms:
+        raise InputError(calib, f"has no arm {arm!r} (it has {', '.join(cal.arms)})")
+    result = hand_eye(read_recording(mcap), method=method)
+    cal.arms[arm].camera_to_flange = Pose.of(result.T_flange_camera)
+    save_calibration(cal, out)
+    p = result.T_flange_camera[:3, 3]
+    typer.echo(f"{arm}: camera at {np.round(1000 * p, 1).tolist()} mm on the flange from {result.views} views "
+               f"(board position spread {result.spread_mm:.2f} mm) -> {out}")
 
 
 @app.command("show-map")

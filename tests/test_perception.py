@@ -1,8 +1,6 @@
 """Demo and scan processing replayed from the bundled recordings, against their ground truth."""
 
 import json
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,14 +10,13 @@ import pytest
 from demo2robot.evaluation.perception import contact_errors, gt_to_output, object_world_mesh, surface_error
 from demo2robot.io.meshes import load_mesh
 from demo2robot.io.recording import copy_recording, read_ground_truth, read_recording
+from helpers import assert_one_line_error, run_cli
 
 RECORDINGS = Path(__file__).resolve().parents[1] / "recordings"
 DEMO = RECORDINGS / "peel_banana_demo.mcap"
 TARGET = RECORDINGS / "peel_banana_target.mcap"
 
 
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "demo2robot", *map(str, args)], capture_output=True, text=True)
 
 
 def _chamfer(mesh, path, frame):
@@ -95,24 +92,18 @@ def test_scan_without_tf_falls_back_to_odometry(tmp_path):
     assert _chamfer(scan.target, TARGET, "camera_0").chamfer < 0.003
 
 
-def _one_line_error(proc, *needles):
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
-    for n in needles:
-        assert n in lines[0], lines[0]
 
 
 def test_no_hand_and_no_contact_are_clean_errors(tmp_path):
     out = tmp_path / "no_hand"
-    _one_line_error(run_cli("demo", TARGET, "--out", out), TARGET.name, "no hand found")
+    assert_one_line_error(run_cli("demo", TARGET, "--out", out), TARGET.name, "no hand found")
     assert not out.exists() or not any(out.iterdir())
     # the hand reaches in but the recording stops before it touches the banana
     short = tmp_path / "short.mcap"
     proc = run_cli("record", "--scene", "banana", "--frames", 25, "--out", short)
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "no_contact"
-    _one_line_error(run_cli("demo", short, "--out", out), "short.mcap", "no hand-object contact")
+    assert_one_line_error(run_cli("demo", short, "--out", out), "short.mcap", "no hand-object contact")
     assert not out.exists() or not any(out.iterdir())
 
 

@@ -1,6 +1,5 @@
 """The MCAP recording format: round trip of every topic, killed and interrupted recorders, bad files."""
 
-import os
 import signal
 import subprocess
 import sys
@@ -14,6 +13,7 @@ from demo2robot.errors import InputError
 from demo2robot.io.recording import (CALIBRATION_TOPIC, DEPTH_TOPIC, GT_CAMERA_TOPIC, GT_POSES_TOPIC,
                                      GroundTruthObject, Intrinsics, RecordingMetadata, RecordingWriter,
                                      copy_recording, iter_topics, read_ground_truth, read_recording)
+from helpers import assert_one_line_error, run_cli
 
 W, H = 64, 48
 
@@ -153,16 +153,8 @@ def test_ctrl_c_and_sigterm_finish_the_file(tmp_path, sig):
         assert make_reader(f).get_summary().statistics.message_count > 0  # footer and summary are there
 
 
-def run_cli(*args):
-    return subprocess.run([sys.executable, "-m", "demo2robot", *map(str, args)], capture_output=True, text=True)
 
 
-def _one_line_error(proc, *needles):
-    assert proc.returncode == 2, proc.stderr
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
-    for n in needles:
-        assert n in lines[0], lines[0]
 
 
 def _bad_files(tmp_path):
@@ -206,14 +198,14 @@ def test_bad_recordings_are_one_line_errors_with_exit_2(tmp_path):
             read_recording(tmp_path / name)
     for name in ("cut.mcap", "nodepth.mcap", "sizes.mcap"):
         out = tmp_path / f"out_{name}"
-        _one_line_error(run_cli("demo", tmp_path / name, "--out", out), name, cases[name])
+        assert_one_line_error(run_cli("demo", tmp_path / name, "--out", out), name, cases[name])
         assert not out.exists() or not any(out.iterdir())
-    _one_line_error(run_cli("scan", tmp_path / "zero.mcap", "--out", tmp_path / "t.ply"), "zero.mcap", "zero")
+    assert_one_line_error(run_cli("scan", tmp_path / "zero.mcap", "--out", tmp_path / "t.ply"), "zero.mcap", "zero")
     assert not (tmp_path / "t.ply").exists()
 
 
 def test_record_rejects_bad_options(tmp_path):
-    _one_line_error(run_cli("record", "--out", tmp_path / "x.txt"), "x.txt", ".mcap")
-    _one_line_error(run_cli("record", "--out", tmp_path / "x.mcap", "--scene", "nowhere"), "unknown scene")
-    _one_line_error(run_cli("record", "--out", tmp_path / "x.mcap", "--camera", "webcam"), "unknown camera")
+    assert_one_line_error(run_cli("record", "--out", tmp_path / "x.txt"), "x.txt", ".mcap")
+    assert_one_line_error(run_cli("record", "--out", tmp_path / "x.mcap", "--scene", "nowhere"), "unknown scene")
+    assert_one_line_error(run_cli("record", "--out", tmp_path / "x.mcap", "--camera", "webcam"), "unknown camera")
     assert not (tmp_path / "x.mcap").exists()

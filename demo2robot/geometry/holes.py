@@ -1,6 +1,8 @@
 """Closing the open bottom of a fused object: a tabletop object is never seen from below, so its TSDF
-surface ends in a rim just above the table. Each boundary loop gets a fan around its centroid, facing
-away from `up`, which makes the surface closed for ray casting (antipodal grasps) and spectra."""
+surface ends in a rim above the table. The rim is extended straight down to the table top (a skirt:
+what is hidden under the visible outline is taken to be solid, as it is for an object resting there)
+and capped there; small holes get a fan. The surface is then closed for ray casting (antipodal grasps)
+and spectra. A fan across a high rim instead would leave a lying carrot a sheet with no thickness."""
 
 from __future__ import annotations
 
@@ -32,33 +34,54 @@ def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
     return loops
 
 
-def close_bottom(mesh: Mesh, up: np.ndarray, max_height: float = 0.02, small: int = 8) -> Mesh:
-    """Fan-fill every boundary loop that comes within `max_height` (along `up`) of the mesh's lowest
-    point (the rim; its centre sits at the rim's lowest height: a curved object's rim rises where it
-    lifts off the table), and every small hole (at most `small` edges, at its own centroid)."""
+def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_height: float = 0.025,
+                 small: int = 8) -> Mesh:
+    """Skirt and cap every boundary loop that lies wholly within `max_height` of the floor (the table
+    top's height along `up`; default the mesh's lowest point), fan-fill every small hole (<= `small`
+    edges). A rim that rises higher (petals, a bulging kettle seen from above) is left open: walls
+    hung from it would invent large surfaces that the matcher would then take for real."""
     up = np.asarray(up, float) / np.linalg.norm(up)
     h = mesh.vertices @ up
-    floor = h.min()
+    floor = float(h.min()) if floor is None else float(floor)
     verts, faces = [mesh.vertices], [mesh.faces]
     colors = [mesh.vertex_colors] if mesh.vertex_colors is not None else None
     n = mesh.n_vertices
-    for loop in boundary_loops(mesh.faces):
-        tiny = len(loop) <= small
-        if not tiny and h[loop].min() - floor > max_height:
-            continue
-        centre = mesh.vertices[loop].mean(axis=0)
-        if not tiny:
-            centre = centre - (centre @ up - h[loop].min()) * up  # at the rim's lowest height
-        a, b = loop, np.roll(loop, -1)
-        fan = np.column_stack([b, a, np.full(len(loop), n)])  # boundary edges run a->b in their face: reverse
-        tri = np.concatenate([*verts, centre[None]])[fan]
+
+    def orient(tri_idx: np.ndarray, outward: np.ndarray) -> np.ndarray:
+        allv = np.concatenate(verts)
+        tri = allv[tri_idx]
         normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]).sum(axis=0)
-        if normal @ up > 0:
-            fan = fan[:, [1, 0, 2]]
-        verts.append(centre[None])
-        faces.append(fan)
+        return tri_idx if normal @ outward > 0 else tri_idx[:, [1, 0, 2]]
+
+    for loop in boundary_loops(mesh.faces):
+        a, b = loop, np.roll(loop, -1)
+        centre = mesh.vertices[loop].mean(axis=0)
+        if len(loop) <= small:
+            verts.append(centre[None])
+            if colors is not None:
+                colors.append(mesh.vertex_colors[loop].mean(axis=0, keepdims=True))
+            fan = np.column_stack([b, a, np.full(len(loop), n)])  # boundary edges run a->b in their face: reverse
+            faces.append(fan)
+            n += 1
+            continue
+        if h[loop].max() - floor > max_height:
+            continue
+        # skirt: each rim vertex dropped onto the floor, quads between, a fan cap on the floor
+        drop = mesh.vertices[loop] - (h[loop] - floor)[:, None] * up
+        base = n + np.arange(len(loop))
+        verts.append(drop)
+        if colors is not None:
+            colors.append(mesh.vertex_colors[loop])
+        n += len(loop)
+        a2, b2 = base, np.roll(base, -1)
+        skirt = np.concatenate([np.column_stack([b, a, a2]), np.column_stack([b, a2, b2])])
+        faces.append(skirt)  # continues the surface's own orientation across the rim edges
+        cap_centre = drop.mean(axis=0)
+        verts.append(cap_centre[None])
         if colors is not None:
             colors.append(mesh.vertex_colors[loop].mean(axis=0, keepdims=True))
+        cap = np.column_stack([b2, a2, np.full(len(loop), n)])
+        faces.append(orient(cap, -up))
         n += 1
     if len(verts) == 1:
         return mesh

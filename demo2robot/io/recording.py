@@ -16,7 +16,6 @@ complete chunk; `read_recording` accepts such a file and says so (`Recording.tru
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
@@ -34,6 +33,8 @@ GT_OBJECTS_TOPIC = "/ground_truth/objects"
 GT_POSES_TOPIC = "/ground_truth/object_poses"
 GT_CAMERA_TOPIC = "/ground_truth/camera_pose"
 GT_CONTACTS_TOPIC = "/ground_truth/contacts"
+GT_HAND_EYE_TOPIC = "/ground_truth/camera_to_flange"
+ARM_POSE_TOPIC = "/arm/tool_pose"  # T_base_tool0 of the arm carrying the camera, per frame
 METADATA_NAME = "demo2robot"
 CAMERA_FRAME = "camera_color_optical_frame"
 CHUNK_SIZE = 256 * 1024  # small chunks: a killed recording loses at most a few frames
@@ -100,6 +101,7 @@ class RGBDFrame:
     color: np.ndarray  # (H, W, 3) uint8 RGB
     depth: np.ndarray  # (H, W) float32 metres, 0 where invalid
     camera_pose: np.ndarray | None = None  # (4, 4) T_parent_camera from /tf, when known
+    arm_pose: np.ndarray | None = None  # (4, 4) T_base_tool0 from /arm/tool_pose (hand-eye recordings)
 
 
 @dataclass
@@ -129,6 +131,7 @@ class GroundTruth:
     object_poses: dict[str, list[tuple[int, np.ndarray]]]  # name -> [(stamp, T_world_object)]
     camera_poses: list[tuple[int, np.ndarray]]  # [(stamp, T_world_camera)]
     contacts: list[dict]  # {"object", "keypoint", "group", "position_object" [3], "stamp_ns"}
+    camera_to_flange: np.ndarray | None = None  # hand-eye recordings: the true T_flange_camera
 
     def object_pose_at(self, name: str, stamp: int) -> np.ndarray:
         poses = self.object_poses[name]
@@ -308,6 +311,9 @@ class RecordingWriter(_McapWriter):
             self._write_pb(TF_TOPIC, tf, stamp_ns)
 
     # -- ground truth (synthetic recordings)
+    def write_arm_pose(self, T_base_tool: np.ndarray, stamp_ns: int, base: str = "base") -> None:
+        self.write_pose(ARM_POSE_TOPIC, base, "tool0", T_base_tool, stamp_ns)
+
     def write_gt_object(self, obj: GroundTruthObject, stamp_ns: int) -> None:
         """The object's mesh, with its category, group names and per-vertex labels in the entity's metadata."""
         self.write_mesh(GT_OBJECTS_TOPIC, obj.name, f"gt/{obj.name}", obj.vertices, obj.faces, obj.colors, stamp_ns,
@@ -455,6 +461,10 @@ def read_recording(path: str | Path, allow_truncated: bool = True) -> Recording:
         if tf.child_frame_id == CAMERA_FRAME:
             poses[message.log_time] = _matrix(tf.translation, tf.rotation)
             pose_frame = tf.parent_frame_id
+    arm_poses = {}
+    for channel, message in by_topic.get(ARM_POSE_TOPIC, []):
+        tf = _decode(channel, message, FrameTransform_pb2.FrameTransform)
+        arm_poses[message.log_time] = _matrix(tf.translation, tf.rotation)
     depths = {m.log_time: (c, m) for c, m in by_topic[DEPTH_TOPIC]}
     frames = []
     for channel, message in by_topic[COLOR_TOPIC]:
@@ -471,7 +481,8 @@ def read_recording(path: str | Path, allow_truncated: bool = True) -> Recording:
         if depth.shape != (intr.height, intr.width):
             raise InputError(path, f"images are {depth.shape[1]}x{depth.shape[0]}, calibration says {intr.width}x{intr.height}")
         frames.append(RGBDFrame(len(frames), int(message.log_time), color,
-                                depth.astype(np.float32) * np.float32(meta.depth_scale), poses.get(message.log_time)))
+                                depth.astype(np.float32) * np.float32(meta.depth_scale), poses.get(message.log_time),
+                                arm_poses.get(message.log_time)))
     if not frames:
         raise InputError(path, "recording has no colour frame with a matching depth frame")
     if all(not np.any(f.depth) for f in frames):
@@ -488,7 +499,7 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
     path = Path(path)
     raw = _read_raw(path, keep=lambda topic: topic.startswith(GT_PREFIX))
     _, _, FrameTransform_pb2, _, SceneUpdate_pb2 = _pb()
-    objects, poses, cams, contacts = {}, {}, [], []
+    objects, poses, cams, contacts, hand_eye = {}, {}, [], [], None
     for channel, message in raw.messages:
         if channel.topic == GT_OBJECTS_TOPIC:
             update = _decode(channel, message, SceneUpdate_pb2.SceneUpdate)
@@ -503,14 +514,17 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
         elif channel.topic == GT_POSES_TOPIC:
             tf = _decode(channel, message, FrameTransform_pb2.FrameTransform)
             poses.setdefault(tf.child_frame_id, []).append((message.log_time, _matrix(tf.translation, tf.rotation)))
-        elif channel.topic == GT_CAMERA_TOPIC:
+        elif channel.topic in (GT_CAMERA_TOPIC, GT_HAND_EYE_TOPIC):
             tf = _decode(channel, message, FrameTransform_pb2.FrameTransform)
-            cams.append((message.log_time, _matrix(tf.translation, tf.rotation)))
+            if channel.topic == GT_HAND_EYE_TOPIC:
+                hand_eye = _matrix(tf.translation, tf.rotation)
+            else:
+                cams.append((message.log_time, _matrix(tf.translation, tf.rotation)))
         elif channel.topic == GT_CONTACTS_TOPIC:
             contacts.append({**json.loads(message.data), "stamp_ns": int(message.log_time)})
-    if not objects:
+    if not objects and hand_eye is None:
         raise InputError(path, "recording has no ground truth (not a synthetic recording)")
-    return GroundTruth(objects, poses, cams, contacts)
+    return GroundTruth(objects, poses, cams, contacts, hand_eye)
 
 
 def copy_recording(src: str | Path, dst: str | Path, drop_prefix: str | None = GT_PREFIX,

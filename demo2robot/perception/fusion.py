@@ -102,5 +102,8 @@ def fuse_objects(rec, analysis, poses: list[np.ndarray], config) -> list[Mesh]:
     colors, depths, masks = [f.color for f in frames], [f.depth for f in frames], [a.objects for a in analysis]
     regions = object_regions(depths, masks, poses, rec.intrinsics, config.fusion)
     meshes = [fuse_region(colors, depths, masks, poses, rec.intrinsics, r, config.fusion) for r in regions]
-    up = poses[0][:3, :3] @ analysis[0].plane.normal  # the table's normal, in the output frame
-    return [close_bottom(m, up) for m in meshes if m.n_faces >= 200]
+    # the first frame's table plane, in the output frame: objects are closed down to it
+    plane, T0 = analysis[0].plane, poses[0]
+    up = T0[:3, :3] @ plane.normal
+    floor = float(up @ (T0[:3, :3] @ (-plane.d * plane.normal) + T0[:3, 3]))
+    return [close_bottom(m, up, floor) for m in meshes if m.n_faces >= 200]

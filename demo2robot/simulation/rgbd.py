@@ -33,6 +33,9 @@ class Surface:
     color: np.ndarray | None = None  # flat colour
     pattern: str | None = None  # "table": procedural texture from the hit point
     name: str = ""
+    # a planar image texture: (image (H, W) or (H, W, 3) in [0, 1], x0, y0, width, height) on z = const,
+    # image row 0 at y0 + height (a board lying face up, seen the right way round from above)
+    texture: tuple | None = None
 
 
 @dataclass
@@ -101,6 +104,12 @@ def render_rgbd(surfaces: list[Surface], intr: Intrinsics, T_world_camera: np.nd
             albedo[sel] = np.einsum("qc,qcd->qd", b, s.vertex_colors[f])
         elif s.pattern == "table":
             albedo[sel] = table_texture(points[sel])
+        elif s.texture is not None:
+            img, x0, y0, tex_w, tex_h = s.texture
+            u = np.clip(((points[sel, 0] - x0) / tex_w * img.shape[1]).astype(int), 0, img.shape[1] - 1)
+            v = np.clip(((y0 + tex_h - points[sel, 1]) / tex_h * img.shape[0]).astype(int), 0, img.shape[0] - 1)
+            texel = img[v, u]
+            albedo[sel] = texel[:, None] * np.ones(3) if texel.ndim == 1 else texel
         else:
             albedo[sel] = s.color if s.color is not None else 0.6
     view = rays[:, 3:] / np.linalg.norm(rays[:, 3:], axis=1, keepdims=True)

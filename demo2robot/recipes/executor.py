@@ -1,0 +1,211 @@
+"""`demo2robot execute`: a recipe from demo to motion.
+
+process the demo -> scan the target -> match each touched template to its target object ->
+transfer the contact keypoints -> sample antipodal grasps there -> IK for pre-grasp, grasp and the
+recipe's moves -> Ruckig trajectories -> safety checks of every sample -> stream to the arms.
+Nothing is streamed unless every step of every arm passed its checks.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from demo2robot.geometry.mesh import Mesh
+from demo2robot.geometry.rigid import make_T
+from demo2robot.grasping.antipodal import Grasp, GraspConfig, sample_grasps
+from demo2robot.io.recording import read_recording
+from demo2robot.matching.matcher import MatchConfig, match_meshes
+from demo2robot.perception.demo import Demo, process_demo
+from demo2robot.perception.frames import PerceptionConfig
+from demo2robot.perception.scan import Scan, process_scan
+from demo2robot.recipes.schema import Recipe, Step
+from demo2robot.robot.calibration import Calibration
+from demo2robot.robot.planner import ArmSetup, arm_setup, ik_chain, interpolate, workspace_of
+from demo2robot.robot.safety import PlanRejected, check_trajectory
+from demo2robot.robot.trajectory import JointTrajectory, chain
+
+log = logging.getLogger("demo2robot")
+APPROACH_SAMPLES = 6  # IK points along each straight Cartesian segment
+GRIPPER_SECONDS = 0.5  # a gripper action holds the arm still this long
+PREGRASP_CLEARANCE = 0.04  # m above the table top for the pre-grasp pose
+
+
+@dataclass
+class StepPlan:
+    step: Step
+    arm: str
+    keypoint: np.ndarray  # world
+    target_object: int
+    grasp: Grasp | None
+    tcp_goal: np.ndarray  # world pose of the TCP at the grasp or poke
+    trajectory: JointTrajectory
+    start: float  # s on the plan's clock
+    gripper: list[tuple[float, float]] = field(default_factory=list)  # (s on the plan's clock, width m)
+
+
+@dataclass
+class Plan:
+    recipe: Recipe
+    demo: Demo
+    scan: Scan
+    arms: dict[str, ArmSetup]
+    steps: list[StepPlan]
+
+    @property
+    def duration(self) -> float:
+        return max(s.start + s.trajectory.duration for s in self.steps)
+
+
+def _choose_target(scan: Scan, template: Mesh, index) -> int:
+    if index != "auto":
+        if index >= len(scan.objects):
+            raise PlanRejected(f"target_object {index}: the scan found only {len(scan.objects)} objects")
+        return int(index)
+    size = np.ptp(template.vertices, axis=0).max()
+    return int(np.argmin([abs(np.ptp(o.vertices, axis=0).max() - size) for o in scan.objects]))
+
+
+def _pose_from_approach(point: np.ndarray, approach: np.ndarray) -> np.ndarray:
+    z = approach / np.linalg.norm(approach)
+    ref = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(ref, z)
+    x /= np.linalg.norm(x)
+    return make_T(np.column_stack([x, np.cross(z, x), z]), point)
+
+
+def _moved(T: np.ndarray, move) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+    out = T.copy()
+    offset = np.asarray(move.offset, float)
+    out[:3, 3] = T[:3, 3] + (T[:3, :3] @ offset if move.frame == "grasp" else offset)
+    if move.rotate_deg:
+        out[:3, :3] = T[:3, :3] @ Rotation.from_euler("z", move.rotate_deg, degrees=True).as_matrix()
+    return out
+
+
+def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
+    say = progress or (lambda stage: None)
+    say("processing the demo")
+    demo = process_demo(read_recording(recipe.path(recipe.demo)), PerceptionConfig())
+    say("scanning the target")
+    scan = process_scan(read_recording(recipe.path(recipe.target)), PerceptionConfig())
+    arms = {name: arm_setup(name, cal) for name in sorted({s.arm for s in recipe.steps})}
+    workspace = workspace_of(cal)
+    state = {name: np.array(a.cal.home) for name, a in arms.items()}
+    matches: dict[tuple[int, int], np.ndarray] = {}
+    clock, steps = 0.0, []
+    for step in recipe.steps:
+        if step.contact >= len(demo.contacts):
+            raise PlanRejected(f"step {step.name!r}: contact {step.contact}, but the demo has {len(demo.contacts)}")
+        contact = demo.contacts[step.contact]
+        template = demo.templates[contact.object]
+        t_index = _choose_target(scan, template, step.target_object)
+        target = scan.objects[t_index]
+        key = (contact.object, t_index)
+        if key not in matches:
+            say(f"matching template {contact.object} to target object {t_index}")
+            result = match_meshes(template, target, MatchConfig(features=recipe.match.features,
+                                                                  vertices=recipe.match.vertices))
+            matches[key] = result.source_to_target
+            log.info("matched template %d -> target %d with %s", contact.object, t_index, result.features.backbone)
+        keypoint = target.vertices[matches[key][contact.vertex]]
+        setup = arms[step.arm]
+        say(f"planning {step.name}")
+        sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock)
+        state[step.arm] = sp.trajectory.q[-1].copy()
+        clock = sp.start + sp.trajectory.duration + 1.0 / setup.cal.rate_hz  # the next command, one period on
+        steps.append(sp)
+    return Plan(recipe, demo, scan, arms, steps)
+
+
+def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoint: np.ndarray, cal: Calibration,
+               workspace, t_index: int, start: float) -> StepPlan:
+    """The first grasp (best ranked) whose whole motion passes every check; each rejected grasp's
+    reason is kept, and the first one is reported if none passes."""
+    approach = np.asarray(step.approach if step.approach is not None else [0.0, 0.0, -1.0], float)
+    candidates: list[tuple[np.ndarray, Grasp | None]] = []
+    if step.action == "grasp":
+        grasps = []
+        for radius, contacts in ((0.02, 96), (0.03, 192), (0.045, 384)):  # widen until something holds
+            config = GraspConfig(approach=[float(a) for a in approach], table_height=cal.table_z + 0.003,
+                                 max_grasps=16, radius=radius, contacts=contacts, weight_approach=3.0)
+            # an arm cannot come in along the table top: the pre-grasp must stand clear of it
+            grasps = [g for g in sample_grasps(target, keypoint, setup.cal.gripper, config)
+                      if (g.pose[:3, 3] - step.pregrasp * g.pose[:3, 2])[2] > cal.table_z + PREGRASP_CLEARANCE]
+            if grasps:
+                break
+        if not grasps:
+            raise PlanRejected(f"plan refused: step {step.name!r}: no force-closure grasp near the keypoint "
+                               f"{np.round(keypoint, 3).tolist()} m")
+        candidates = [(g.pose, g) for g in grasps]
+    else:  # poke: the held tool's tip at the keypoint, coming along the approach
+        a = approach / np.linalg.norm(approach)
+        candidates = [(_pose_from_approach(keypoint - a * step.tool_length, a), None)]
+    reasons = []
+    for T_goal, grasp in candidates:
+        for via in (None, "lift", "home"):  # a joint move that sweeps through a collision gets a detour
+            try:
+                sp = _motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via)
+                check_trajectory(sp.trajectory, setup.robot, setup.limits, setup.T_world_base, workspace,
+                                 setup.T_flange_tcp)
+                return sp
+            except PlanRejected as exc:
+                reasons.append(str(exc))
+                if "collision" not in str(exc):
+                    break
+    raise PlanRejected(reasons[0] + (f" (and {len(reasons) - 1} other grasps failed)" if len(reasons) > 1 else ""))
+
+
+def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, grasp: Grasp | None,
+            keypoint: np.ndarray, t_index: int, start: float, via: str | None = None) -> StepPlan:
+    z = T_goal[:3, 2]
+    T_pre = T_goal.copy()
+    T_pre[:3, 3] -= step.pregrasp * z
+    width_open = setup.cal.gripper.max_opening
+    q_pre = ik_chain(setup, q0, [T_pre], step.name, "pre-grasp")[0]
+    q_line = ik_chain(setup, q_pre, interpolate(T_pre, T_goal, APPROACH_SAMPLES), step.name, "approach")
+    detour = []
+    if via == "home":
+        detour = [np.array(setup.cal.home)]
+    elif via == "lift":  # first straight up from where the tool is, then over to the pre-grasp
+        T_now = setup.tcp_in_world(q0)
+        T_up = T_now.copy()
+        T_up[2, 3] += 0.12
+        detour = ik_chain(setup, q0, [T_up], step.name, "lift before the move")
+    waypoints = [q0, *detour, q_pre, *q_line]
+    labels, gripper = [0] * (len(waypoints) - 1), []
+    names = [step.name]
+    T_last = T_goal
+    for move in step.moves:
+        T_next = _moved(T_goal, move)
+        waypoints += ik_chain(setup, waypoints[-1], interpolate(T_last, T_next, APPROACH_SAMPLES), step.name, "move")
+        labels += [0] * APPROACH_SAMPLES
+        T_last = T_next
+    if step.retreat > 0:
+        T_back = T_last.copy()
+        T_back[:3, 3] -= step.retreat * z
+        waypoints += ik_chain(setup, waypoints[-1], interpolate(T_last, T_back, APPROACH_SAMPLES), step.name, "retreat")
+        labels += [0] * APPROACH_SAMPLES
+    # the arm rests at the grasp while the gripper closes
+    grasp_index = len(detour) + len(q_line) + 1
+    traj = chain(setup.name, waypoints, labels, names, setup.limits, setup.cal.rate_hz,
+                 dwell={grasp_index: GRIPPER_SECONDS})
+    t_grasp = _arrival_time(traj, waypoints[grasp_index])
+    if step.gripper_after != "keep":  # "keep": a held tool stays held (a poke with the pen)
+        gripper.append((start, width_open))
+        # closing is commanded past the contact width, so the fingers squeeze
+        width = grasp.width * 0.5 if (step.gripper_after == "close" and grasp is not None) else (
+            0.0 if step.gripper_after == "close" else width_open)
+        gripper.append((start + t_grasp, width))
+    if step.release:
+        gripper.append((start + traj.duration, width_open))
+    return StepPlan(step, setup.name, keypoint, t_index, grasp, T_goal, traj, start, gripper)
+
+
+def _arrival_time(traj: JointTrajectory, q: np.ndarray) -> float:
+    """When the trajectory first rests at `q` (start of the dwell there)."""
+    at = np.flatnonzero((np.abs(traj.q - q).max(axis=1) < 1e-9) & (np.abs(traj.qd).max(axis=1) < 1e-9))
+    return float(traj.t[at[0]]) if len(at) else float(traj.t[np.argmin(np.abs(traj.q - q).max(axis=1))])

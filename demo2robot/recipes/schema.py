@@ -1,0 +1,77 @@
+"""Task recipes (recipes/*.yaml): which recordings, which calibration, and per step which arm acts on
+which demo contact, how it approaches, what it does with the gripper and where it moves afterwards.
+Unknown keys are errors; paths are relative to the recipe file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from demo2robot.errors import InputError
+
+
+class Move(BaseModel):
+    """A waypoint relative to the step's grasp (or poke) pose: an offset in metres, in the world frame
+    (`frame: world`, e.g. lift along +z) or along the grasp frame's axes (`frame: grasp`, z = approach)."""
+    model_config = ConfigDict(extra="forbid")
+    offset: list[float] = Field(min_length=3, max_length=3)
+    frame: Literal["world", "grasp"] = "world"
+    rotate_deg: float = Field(0.0, description="turn about the grasp's approach axis (a twist, for peeling)")
+
+
+class Step(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str
+    arm: str
+    action: Literal["grasp", "poke"] = "grasp"  # poke: bring the held tool's tip to the keypoint
+    contact: int = Field(ge=0, description="index of the demo contact (contacts.json order)")
+    target_object: int | Literal["auto"] = "auto"  # index in the scan's objects; auto: the closest in size
+    approach: list[float] | None = Field(None, min_length=3, max_length=3, description="preferred approach (world)")
+    pregrasp: float = Field(0.08, ge=0.0, description="m before the grasp along the approach")
+    gripper_after: Literal["close", "open", "keep"] = "close"
+    moves: list[Move] = Field(default_factory=list, description="after the grasp, in order")
+    release: bool = False  # open the gripper after the moves
+    retreat: float = Field(0.0, ge=0.0, description="m back along the approach at the end")
+    tool_length: float = Field(0.0, ge=0.0, description="poke: m from the TCP to the held tool's tip")
+
+
+class MatchOptions(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    features: str = "auto"
+    vertices: int = Field(2000, ge=200)
+
+
+class Recipe(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    task: str
+    description: str = ""
+    demo: Path
+    target: Path
+    calibration: Path
+    match: MatchOptions = MatchOptions()
+    steps: list[Step] = Field(min_length=1)
+    source: Path | None = Field(None, exclude=True)  # the recipe file, set on load
+
+    @model_validator(mode="after")
+    def _names_unique(self):
+        names = [s.name for s in self.steps]
+        if len(set(names)) != len(names):
+            raise ValueError("step names must be unique")
+        return self
+
+    def path(self, p: Path) -> Path:
+        return p if p.is_absolute() or self.source is None else (self.source.parent / p).resolve()
+
+
+def load_recipe(path: str | Path) -> Recipe:
+    from demo2robot.io.yaml_model import load_yaml_model
+    path = Path(path)
+    recipe = load_yaml_model(path, Recipe, "recipe")
+    recipe.source = path.resolve()
+    for name in ("demo", "target", "calibration"):
+        p = recipe.path(getattr(recipe, name))
+        if not p.is_file():
+            raise InputError(path, f"{name} file {p} does not exist")
+    return recipe

@@ -1,0 +1,37 @@
+"""The picture of a run: the target objects, the transferred keypoints and each step's grasp frame."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from demo2robot.viz.render import draw_mesh, draw_points, figure, save_figure
+
+
+def render_plan(plan, path: str | Path) -> Path:
+    fig = figure(9, 4.5)
+    objects = {sp.target_object for sp in plan.steps}
+    for col, (elev, azim) in enumerate(((35, -60), (75, -90))):
+        ax = fig.add_subplot(1, 2, col + 1, projection="3d")
+        verts = []
+        for k in sorted(objects):
+            m = plan.scan.objects[k]
+            colors = m.vertex_colors if m.vertex_colors is not None else np.full((m.n_vertices, 3), 0.7)
+            verts.append(m.vertices)
+            draw_mesh(ax, m.vertices, m.faces, colors, elev=elev, azim=azim)
+        allv = np.concatenate(verts)
+        lo, hi = allv.min(axis=0), allv.max(axis=0)
+        centre, half = (lo + hi) / 2, (hi - lo).max() / 2 + 0.02
+        for setter, c in zip((ax.set_xlim, ax.set_ylim, ax.set_zlim), centre):
+            setter(c - half, c + half)
+        kp = np.array([sp.keypoint for sp in plan.steps])
+        draw_points(ax, kp, "red", 50, [sp.step.name for sp in plan.steps])
+        for sp in plan.steps:  # grasp frame: closing axis red, approach blue, drawn 4 cm long
+            o, R = sp.tcp_goal[:3, 3], sp.tcp_goal[:3, :3]
+            for axis, color in ((0, "tab:red"), (2, "tab:blue")):
+                start = o - 0.04 * R[:, 2] if axis == 2 else o - 0.02 * R[:, 0]
+                end = o if axis == 2 else o + 0.02 * R[:, 0]
+                ax.plot(*np.stack([start, end]).T, color=color, linewidth=2, zorder=12)
+        ax.set_title(f"{plan.recipe.task}: keypoints and grasps" if col == 0 else "from above", fontsize=9)
+    return save_figure(fig, path)

@@ -1,0 +1,20 @@
+# Decorate the Christmas tree (paper section 6.2): take the ornament by its hanging loop and hang it
+# on a branch of the tree beside the table.
+task: decorate_christmas_tree
+description: take an ornament by its loop and hang it on the tree
+demo: ../recordings/decorate_christmas_tree_demo.mcap
+target: ../recordings/decorate_christmas_tree_target.mcap
+calibration: ../calib/dual_arm.yaml
+steps:
+  - name: take_loop
+    arm: ur5
+    contact: 0
+    approach: [0, 0, -1]
+    pregrasp: 0.06
+    gripper_after: close
+    moves:
+      - {offset: [0, 0, 0.2]}             # lift
+      - {offset: [0.2, 0.15, 0.3]}        # to the branch
+      - {offset: [0.2, 0.15, 0.27]}       # hook it on
+    release: true
+    retreat: 0.05

@@ -1,0 +1,26 @@
+# Peel a banana (paper section 6.2): the A1 holds the banana's body where the demonstrator held it,
+# the UR5 grasps the stem end where the peel starts and pulls the peel back along the banana.
+task: peel_banana
+description: dual-arm banana peeling; A1 holds, UR5 peels
+demo: ../recordings/peel_banana_demo.mcap
+target: ../recordings/peel_banana_target.mcap
+calibration: ../calib/dual_arm.yaml
+match: {features: auto}
+steps:
+  - name: hold_base
+    arm: a1
+    contact: 0            # the demo's first touch: where the banana is held
+    approach: [0, 0, -1]  # from above
+    pregrasp: 0.08
+    gripper_after: close  # and keep holding while the UR5 peels
+  - name: peel
+    arm: ur5
+    contact: 1            # the second touch: the stem end, where peeling starts
+    approach: [0, 0, -1]
+    pregrasp: 0.08
+    gripper_after: close
+    moves:
+      - {offset: [0, 0, 0.04]}                    # lift the peel
+      - {offset: [0.0, 0.0, 0.06], rotate_deg: 20}  # and pull it back over the top with a twist
+    release: true
+    retreat: 0.06

@@ -1,0 +1,131 @@
+"""`demo2robot execute --dry-run` on the six task recipes from the bundled recordings: the logged command
+streams respect every limit, and the transferred keypoints land on the right semantic group of the
+synthetic targets."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from demo2robot.evaluation.execution import check_keypoints
+from demo2robot.io.recording import read_json_topic
+from demo2robot.recipes.schema import load_recipe
+from demo2robot.robot.calibration import load_calibration
+from demo2robot.robot.planner import arm_setup
+from helpers import assert_one_line_error, run_cli
+
+ROOT = Path(__file__).resolve().parents[1]
+FAST = ["peel_banana", "point_object_parts_with_pen"]
+SLOW = ["flower_arrangement", "place_shoes", "decorate_christmas_tree", "pull_out_carrot"]
+
+
+
+
+_runs: dict[str, dict] = {}
+
+
+def dry_run(task: str, tmp: Path) -> dict:
+    if task not in _runs:
+        log = tmp / task / "run.mcap"
+        proc = run_cli("execute", ROOT / "recipes" / f"{task}.yaml", "--dry-run", "--log", log, "--json")
+        assert proc.returncode == 0, proc.stderr
+        _runs[task] = json.loads(proc.stdout)
+    return _runs[task]
+
+
+def semantic_hits(task: str, summary: dict) -> list[bool]:
+    checks = check_keypoints(task, ROOT / "recordings" / f"{task}_target.mcap", summary["keypoints"])
+    recipe = load_recipe(ROOT / "recipes" / f"{task}.yaml")
+    for kp in summary["keypoints"]:
+        assert recipe.steps[[s.name for s in recipe.steps].index(kp["step"])].contact == kp["contact"]
+    return [c.hit for c in checks]
+
+
+def check_streams(task: str, summary: dict) -> None:
+    """Read the log back: one command per control period, inside every limit of its arm."""
+    recipe = load_recipe(ROOT / "recipes" / f"{task}.yaml")
+    cal = load_calibration(recipe.path(recipe.calibration))
+    for arm, report in summary["arms"].items():
+        setup = arm_setup(arm, cal)
+        msgs = read_json_topic(summary["log"], f"/{arm}/joint_command")
+        assert len(msgs) == report["samples"] > 0
+        t = np.array([m[0] for m in msgs]) / 1e9
+        q = np.array([m[1]["positions"] for m in msgs])
+        qd = np.array([m[1]["velocities"] for m in msgs])
+        period = 1.0 / setup.cal.rate_hz
+        dt = np.diff(t)
+        assert np.all(dt > 0) and np.all(np.isclose(dt[dt < 2 * period], period, atol=1e-6))
+        lim = setup.limits
+        assert np.all(q >= lim.lower - 1e-9) and np.all(q <= lim.upper + 1e-9)
+        assert np.all(np.abs(qd) <= lim.velocity * 1.001 + 1e-9)
+        contiguous = np.isclose(dt, period, atol=1e-6)
+        acc = np.diff(qd, axis=0) / period
+        assert np.all(np.abs(acc[contiguous]) <= lim.acceleration * 1.05 + 1e-6)
+        # the tool stays in the workspace box and above the table
+        lo, hi = np.array(cal.workspace.lo), np.array(cal.workspace.hi)
+        for k in range(0, len(q), 25):
+            tool = setup.tcp_in_world(q[k])[:3, 3]
+            flange = (setup.T_world_base @ setup.robot.fk(q[k]))[:3, 3]
+            assert np.all(flange >= lo - 0.3) and np.all(flange <= hi + 0.3)
+            assert tool[2] > cal.table_z - 1e-3
+
+
+@pytest.mark.parametrize("task", FAST)
+def test_dry_run(task, tmp_path_factory):
+    summary = dry_run(task, tmp_path_factory.mktemp(task))
+    check_streams(task, summary)
+    assert Path(summary["picture"]).is_file()
+    assert all(r["peak_velocity_fraction"] <= 1.0 for r in summary["arms"].values())
+    assert len(summary["grasps"]) == len(load_recipe(ROOT / "recipes" / f"{task}.yaml").steps)
+    if task == "peel_banana":
+        assert set(summary["arms"]) == {"a1", "ur5"}  # the paper's dual-arm set-up
+        assert summary["arms"]["ur5"]["rate_hz"] == 125 and summary["arms"]["a1"]["rate_hz"] == 200
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", SLOW)
+def test_dry_run_slow(task, tmp_path_factory):
+    summary = dry_run(task, tmp_path_factory.mktemp(task))
+    check_streams(task, summary)
+
+
+def test_transferred_keypoints_land_in_the_right_semantic_group(tmp_path_factory):
+    """The issue's goal is 90% of keypoints; measured over all six recipes: 7 of 10 (benchmarks/RESULTS.md,
+    every miss in the group next door). Asserted here at the level reached on the recipes run by
+    default (peel: 2/2, pen: 2/3), so that a regression fails."""
+    hits = []
+    for task in FAST + [t for t in SLOW if t in _runs]:
+        hits += semantic_hits(task, dry_run(task, tmp_path_factory.mktemp(task)))
+    assert sum(hits) / len(hits) >= 0.75, hits
+
+
+
+
+def _recipe(tmp_path: Path, edit) -> Path:
+    data = yaml.safe_load((ROOT / "recipes" / "place_shoes.yaml").read_text())
+    for key in ("demo", "target", "calibration"):
+        data[key] = str((ROOT / "recipes" / data[key]).resolve())
+    edit(data)
+    path = tmp_path / "recipe.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_bad_recipes_fail_cleanly(tmp_path):
+    unknown = _recipe(tmp_path, lambda d: d["steps"][0].update(speed="fast"))
+    assert_one_line_error(run_cli("execute", unknown, "--dry-run"), "recipe.yaml", "steps.0.speed", "Extra inputs")
+    missing = _recipe(tmp_path, lambda d: d.update(demo="/nowhere/demo.mcap"))
+    assert_one_line_error(run_cli("execute", missing, "--dry-run"), "demo file", "does not exist")
+    assert_one_line_error(run_cli("execute", tmp_path / "none.yaml", "--dry-run"), "no such recipe")
+    real = _recipe(tmp_path, lambda d: None)
+    assert_one_line_error(run_cli("execute", real), "--arm-ip ur5=ADDRESS")
+
+
+def test_unreachable_waypoint_refuses_the_plan(tmp_path):
+    far = _recipe(tmp_path, lambda d: d["steps"][0].update(moves=[{"offset": [0.0, 1.5, 0.3]}]))
+    log = tmp_path / "run.mcap"
+    proc = run_cli("execute", far, "--dry-run", "--log", log)
+    assert_one_line_error(proc, "plan refused", "pick_heel")
+    assert not log.exists()

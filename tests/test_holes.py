@@ -1,0 +1,39 @@
+"""Closing a fused object's open bottom down to the table (geometry/holes.py)."""
+
+import numpy as np
+import trimesh
+
+from demo2robot.geometry.holes import boundary_loops, close_bottom
+from demo2robot.geometry.mesh import Mesh
+
+
+def _open_hemisphere(lift=0.01):
+    """A dome seen from above only: an open rim `lift` above the table (z = 0)."""
+    s = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
+    keep = s.triangles_center[:, 2] > 0.0
+    m = trimesh.Trimesh(s.vertices, s.faces[keep], process=False)
+    m.remove_unreferenced_vertices()
+    v = np.asarray(m.vertices) + [0, 0, lift]
+    return Mesh(v, np.asarray(m.faces), np.full((len(v), 3), 0.5, np.float32))
+
+
+def test_rim_is_skirted_down_to_the_table_and_capped():
+    mesh = _open_hemisphere()
+    assert len(boundary_loops(mesh.faces)) == 1
+    closed = close_bottom(mesh, np.array([0, 0, 1.0]), floor=0.0)
+    tm = trimesh.Trimesh(closed.vertices, closed.faces, process=False)
+    assert tm.is_watertight and tm.volume > 0  # closed and outward
+    assert abs(closed.vertices[:, 2].min()) < 1e-12  # down to the table
+    # a hemisphere of radius 5 cm on a 1 cm high cylinder-like skirt
+    expected = 2 / 3 * np.pi * 0.05 ** 3 + np.pi * 0.05 ** 2 * 0.01
+    assert abs(tm.volume - expected) / expected < 0.05
+    assert closed.vertex_colors.shape == (closed.n_vertices, 3)
+
+
+def test_small_holes_get_a_fan_and_high_rims_are_left_open():
+    s = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
+    faces = np.delete(np.asarray(s.faces), [0], axis=0)  # one missing triangle: a 3-edge hole
+    closed = close_bottom(Mesh(np.asarray(s.vertices) + [0, 0, 0.05], faces), np.array([0, 0, 1.0]), floor=0.0)
+    assert trimesh.Trimesh(closed.vertices, closed.faces, process=False).is_watertight
+    high = _open_hemisphere(lift=0.04)  # a rim well above the table is not the object's bottom
+    assert close_bottom(high, np.array([0, 0, 1.0]), floor=0.0).n_faces == high.n_faces

@@ -1,0 +1,218 @@
+"""Kinematics, trajectories, safety checks, the simulated arm and the UR5 driver against a recorded fake."""
+
+import numpy as np
+import pytest
+
+from demo2robot.errors import InputError
+from demo2robot.robot.arms.base import ArmAborted
+from demo2robot.robot.arms.sim import SimArm
+from demo2robot.robot.arms.ur5 import UR5Arm
+from demo2robot.robot.calibration import load_calibration, save_calibration
+from demo2robot.robot.kinematics import load_robot, solve_ik
+from demo2robot.robot.safety import PlanRejected, Workspace, check_trajectory
+from demo2robot.robot.trajectory import JointTrajectory, MotionLimits, chain
+
+CALIB = __import__("pathlib").Path(__file__).resolve().parents[1] / "calib" / "dual_arm.yaml"
+
+
+def limits_for(robot, scale=0.5):
+    return MotionLimits(robot.lower, robot.upper, robot.velocity * scale, np.full(6, 2.0), np.full(6, 15.0))
+
+
+def test_ur5_base_frame_is_base_link_turned_by_pi():
+    robot = load_robot("ur5")
+    q = np.zeros(6)
+    T = robot.fk(q)
+    # at zero the UR5's arm stretches along base_link's +x, i.e. along the controller base's -x
+    assert T[0, 3] < -0.8 and abs(T[1, 3] + 0.19) < 0.01
+
+
+@pytest.mark.parametrize("name", ["ur5", "a1"])
+def test_ik_round_trip_and_nearest_solution(name):
+    robot = load_robot(name)
+    rng = np.random.default_rng(3)
+    home = np.array(robot.spec.home)
+    for _ in range(4):
+        q_true = np.clip(home + rng.uniform(-0.4, 0.4, 6), robot.lower, robot.upper)
+        if robot.collision(q_true):
+            continue
+        target = robot.fk(q_true)
+        res = solve_ik(robot, target, q_true + 0.05)
+        assert res.ok, res.reason
+        np.testing.assert_allclose(robot.fk(res.q)[:3, 3], target[:3, 3], atol=2e-3)
+        assert np.abs(res.q - q_true).max() < 0.3  # the branch next to the current configuration
+
+
+def test_ik_reports_unreachable_and_table_collisions():
+    robot = load_robot("ur5")
+    far = np.eye(4)
+    far[:3, 3] = [2.0, 0, 0.3]
+    res = solve_ik(robot, far, np.array(robot.spec.home))
+    assert not res.ok and "out of reach" in res.reason
+    below = robot.fk(np.array(robot.spec.home))
+    below[2, 3] = -0.2  # the flange 20 cm under the table top
+    res = solve_ik(robot, below, np.array(robot.spec.home))
+    assert not res.ok and "table" in res.reason
+
+
+def test_ruckig_chain_respects_limits_on_the_controller_clock():
+    robot = load_robot("ur5")
+    lim = limits_for(robot)
+    home = np.array(robot.spec.home)
+    wps = [home, home + [0.5, -0.3, 0.2, 0.1, 0.0, 0.4], home + [0.2, 0.1, -0.1, 0.0, 0.3, 0.0]]
+    traj = chain("ur5", wps, [0, 1], ["a", "b"], lim, 125.0, dwell={1: 0.5})
+    assert np.allclose(np.diff(traj.t), 1 / 125.0, atol=1e-9) or np.diff(traj.t)[-1] <= 1 / 125.0
+    assert np.allclose(traj.q[0], wps[0]) and np.allclose(traj.q[-1], wps[-1], atol=1e-9)
+    assert (np.abs(traj.qd) <= lim.velocity + 1e-9).all() and (np.abs(traj.qdd) <= lim.acceleration + 1e-9).all()
+    jerk = np.diff(traj.qdd, axis=0) * 125.0
+    assert (np.abs(jerk) <= lim.jerk * 1.05).all()
+    rest = np.flatnonzero(np.all(np.abs(traj.q - wps[1]) < 1e-12, axis=1))
+    assert len(rest) >= 0.5 * 125 - 1  # the dwell
+    assert set(traj.step) == {0, 1}
+
+
+def test_safety_names_step_joint_and_value():
+    robot = load_robot("ur5")
+    lim = limits_for(robot)
+    home = np.array(robot.spec.home)
+    traj = chain("ur5", [home, home + [2.0, 0, 0, 0, 0, 0]], [0], ["turn"], lim, 125.0)  # reaches full speed
+    T = np.eye(4)
+    ok_space = Workspace(np.full(3, -2.0), np.full(3, 2.0), -0.01)
+    check_trajectory(traj, robot, lim, T, ok_space)  # passes
+    fast = MotionLimits(lim.lower, lim.upper, lim.velocity * 0.5, lim.acceleration, lim.jerk)
+    with pytest.raises(PlanRejected, match=r"step 'turn'.*shoulder_pan_joint velocity"):
+        check_trajectory(traj, robot, fast, T, ok_space)
+    with pytest.raises(PlanRejected, match="leaves the workspace box"):
+        check_trajectory(traj, robot, lim, T, Workspace(np.full(3, -0.1), np.full(3, 0.1), -0.01))
+    with pytest.raises(PlanRejected, match="relative to the table top"):
+        check_trajectory(traj, robot, lim, T, Workspace(np.full(3, -2.0), np.full(3, 2.0), 0.5))
+    narrow = MotionLimits(lim.lower, np.where(np.arange(6) == 0, home[0] + 0.1, lim.upper), lim.velocity,
+                          lim.acceleration, lim.jerk)
+    with pytest.raises(PlanRejected, match="shoulder_pan_joint position"):
+        check_trajectory(traj, robot, narrow, T, ok_space)
+
+
+def test_sim_arm_integrates_and_refuses_jumps():
+    robot = load_robot("a1")
+    lim = limits_for(robot, 0.3)
+    home = np.array(robot.spec.home)
+    traj = chain("a1", [home, home + 0.2], [0], ["m"], lim, 200.0)
+    arm = SimArm("a1", 200.0, lim, home, 0.06)
+    sent = arm.stream(traj, 1_000_000_000)
+    assert len(sent) == len(traj.t) and np.allclose(arm.joint_positions(), home + 0.2)
+    assert sent[1].t_ns - sent[0].t_ns == 5_000_000
+    with pytest.raises(ArmAborted, match="rad/s"):
+        SimArm("a1", 200.0, lim, home, 0.06).stream(JointTrajectory.hold("a1", 200.0, home + 0.5, 0.1, 0, ["x"]), 0)
+
+
+class FakeRTDE:
+    """Records every call to the two ur_rtde interfaces (no robot here)."""
+
+    def __init__(self, stop_after=None, lost_after=None):
+        self.calls, self.n, self.stop_after, self.lost_after = [], 0, stop_after, lost_after
+
+    # control
+    def initPeriod(self):
+        self.calls.append(("initPeriod",))
+        return self.n
+
+    def servoJ(self, *args, **kwargs):
+        assert not kwargs, "servoJ must be called with positional arguments only"
+        self.calls.append(("servoJ", args))
+        self.n += 1
+
+    def waitPeriod(self, t):
+        self.calls.append(("waitPeriod", t))
+
+    def servoStop(self, *args):
+        self.calls.append(("servoStop",))
+
+    def moveJ(self, q, speed, acc, asynchronous):
+        self.calls.append(("moveJ", tuple(q)))
+        return True
+
+    def stopScript(self):
+        self.calls.append(("stopScript",))
+
+    def disconnect(self):
+        self.calls.append(("disconnect",))
+
+    def isConnected(self):
+        return self.lost_after is None or self.n < self.lost_after
+
+    # receive
+    def isProtectiveStopped(self):
+        return self.stop_after is not None and self.n >= self.stop_after
+
+    def isEmergencyStopped(self):
+        return False
+
+    def getActualQ(self):
+        return [0.0] * 6
+
+
+def _ur_traj(rate=500.0):
+    robot = load_robot("ur5")
+    home = np.array(robot.spec.home)
+    return chain("ur5", [home, home + [0.1, 0, 0, 0, 0, 0]], [0], ["m"], limits_for(robot), rate)
+
+
+def test_ur5_stream_call_sequence_and_arguments():
+    fake = FakeRTDE()
+    arm = UR5Arm("10.0.0.2", 500.0, 0.1, 300.0, watchdog_periods=10_000, control=fake, receive=fake)
+    traj = _ur_traj()
+    arm.move_to(traj.q[0])
+    sent = arm.stream(traj, 0)
+    names = [c[0] for c in fake.calls]
+    assert names[0] == "moveJ"
+    body = names[1:-1]
+    assert body == ["initPeriod", "servoJ", "waitPeriod"] * len(traj.t)
+    assert names[-1] == "servoStop"
+    args = [c[1] for c in fake.calls if c[0] == "servoJ"]
+    for (q, v, a, dt, lookahead, gain), expected in zip(args, traj.q):
+        assert len(q) == 6 and np.allclose(q, expected)
+        assert dt == pytest.approx(1 / 500.0) and 0.03 <= lookahead <= 0.2 and 100 <= gain <= 2000
+    assert len(sent) == len(traj.t)
+    arm.move_to(traj.q[-1])  # after a stream: servoing already stopped, moveJ directly
+    assert [c[0] for c in fake.calls][-1] == "moveJ"
+
+
+@pytest.mark.parametrize("kind", ["protective", "lost"])
+def test_ur5_aborts_and_stops_servoing(kind):
+    fake = FakeRTDE(stop_after=20) if kind == "protective" else FakeRTDE(lost_after=20)
+    arm = UR5Arm("10.0.0.2", 500.0, control=fake, receive=fake, watchdog_periods=10_000)
+    with pytest.raises(ArmAborted, match="protective stop" if kind == "protective" else "connection lost"):
+        arm.stream(_ur_traj(), 0)
+    assert fake.calls[-1] == ("servoStop",)
+    assert sum(c[0] == "servoJ" for c in fake.calls) == 20
+
+
+def test_ur5_refuses_out_of_range_servo_parameters():
+    fake = FakeRTDE()
+    with pytest.raises(InputError, match="lookahead"):
+        UR5Arm("h", lookahead=0.5, control=fake, receive=fake)
+    with pytest.raises(InputError, match="gain"):
+        UR5Arm("h", gain=50, control=fake, receive=fake)
+
+
+def test_a1_without_ros2_says_so():
+    pytest.importorskip("numpy")
+    try:
+        import rclpy  # noqa: F401
+        pytest.skip("rclpy is installed here")
+    except ImportError:
+        pass
+    from demo2robot.robot.arms.a1 import A1Arm
+    with pytest.raises(InputError, match="ROS 2"):
+        A1Arm("/dev/ttyACM0")
+
+
+def test_calibration_round_trip_and_unknown_keys(tmp_path):
+    cal = load_calibration(CALIB)
+    assert set(cal.arms) == {"ur5", "a1"} and cal.arms["ur5"].rate_hz in (125, 500)
+    out = save_calibration(cal, tmp_path / "c.yaml")
+    assert load_calibration(out) == cal
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(CALIB.read_text().replace("table_z: 0.0", "table_z: 0.0\ntable_colour: red"))
+    with pytest.raises(InputError, match="table_colour"):
+        load_calibration(bad)
