@@ -480,12 +480,10 @@ def record(
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     t0 = time.perf_counter()
     try:
-        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err,
-                      transient=True) as bar:
-            job = bar.add_task("recording", total=None)
+        with counter_progress("recording") as report:
 
             def progress(k, n):
-                bar.update(job, description=f"recording: frame {k}" + (f"/{n}" if n else ""))
+                report(f"frame {k}" + (f"/{n}" if n else ""))
 
             if camera == "sim" and scene == "charuco":
                 from demo2robot.simulation.charuco_scene import record_charuco
@@ -528,10 +526,9 @@ def _perception_config(hands: str, odometry: str, no_tf: bool):
 
 @contextmanager
 def _stages(description: str) -> Iterator:
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err,
-                  transient=True) as bar:
-        job = bar.add_task(description, total=None)
-        yield lambda stage, k, n: bar.update(job, description=f"{description}: {stage} {k}/{n}")
+    """counter_progress for the perception stages' (stage, k, n) reports."""
+    with counter_progress(description) as report:
+        yield lambda stage, k, n: report(f"{stage} {k}/{n}")
 
 
 @app.command()

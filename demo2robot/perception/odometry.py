@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from demo2robot.geometry.rigid import rotation_angle_deg
 from demo2robot.io.recording import Intrinsics
 from demo2robot.perception.pointcloud import backproject
 
@@ -105,7 +106,7 @@ def _loop_candidates(poses: list[np.ndarray], k: int, config: OdometryConfig, ma
     out = []
     for j in range(0, k - 2, 3):
         rel = np.linalg.inv(poses[j]) @ poses[k]
-        angle = np.degrees(np.arccos(np.clip((np.trace(rel[:3, :3]) - 1) / 2, -1, 1)))
+        angle = rotation_angle_deg(rel[:3, :3])
         if angle < 25 and np.linalg.norm(rel[:3, 3]) < 0.08:
             out.append(j)
         if len(out) >= max_edges:
@@ -116,7 +117,7 @@ def _loop_candidates(poses: list[np.ndarray], k: int, config: OdometryConfig, ma
 def _agrees(T: np.ndarray, predicted: np.ndarray) -> bool:
     """A loop edge is kept only near the odometry's prediction: a wrong photometric minimum is far away."""
     rel = np.linalg.inv(predicted) @ T
-    angle = np.degrees(np.arccos(np.clip((np.trace(rel[:3, :3]) - 1) / 2, -1, 1)))
+    angle = rotation_angle_deg(rel[:3, :3])
     return angle < 10 and np.linalg.norm(rel[:3, 3]) < 0.05
 
 
