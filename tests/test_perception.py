@@ -57,10 +57,25 @@ def test_demo_replay_meets_the_accuracy_goals(demo_out):
     rec, gt = read_recording(DEMO), read_ground_truth(DEMO)
     found = [np.array(c["position"]) for c in summary["contacts"]]
     errors = contact_errors(rec, gt, summary["frame"], found)
-    assert max(errors) < 0.015, errors  # goal 1 cm; measured 6.5 and 9.3 mm
+    assert max(errors) < 0.01, errors  # goal 1 cm; measured 7.2 and 3.1 mm (fingertip snapped to the surface)
     for c, p in zip(summary["contacts"], found):
         np.testing.assert_allclose(template.vertices[c["vertex"]], p, atol=1e-5)  # on the template surface
         assert 0 < c["confidence"] <= 1
+
+
+def test_fingertip_ignores_hand_pixels_far_from_the_touch():
+    from demo2robot.perception.contacts import fingertip, hand_core
+    rng = np.random.default_rng(0)
+    finger = np.column_stack([rng.uniform(-0.01, 0.01, 200), rng.uniform(-0.01, 0.01, 200), rng.uniform(0.5, 0.52, 200)])
+    heights = 0.05 + (finger[:, 2] - 0.5)  # the finger's lowest skin stands 5 cm above the table
+    stray = np.array([[0.2, -0.2, 0.64]] * 5)  # mixed edge pixels with the table's depth, far away
+    points, h = np.vstack([finger, stray]), np.concatenate([heights, np.zeros(5)])
+    touch = np.array([[0.0, 0.0, 0.5]])
+    assert np.linalg.norm(fingertip(points, h, touch) - [0, 0, 0.5]) < 0.015
+    assert np.linalg.norm(fingertip(points, h) - stray[0]) < 1e-9  # without the touch it is fooled
+    mask = np.zeros((20, 20), bool)
+    mask[5:15, 5:15] = True
+    assert hand_core(mask).sum() == 64  # the outline is gone
 
 
 def test_ground_truth_topics_do_not_change_the_outputs(demo_out, tmp_path):

@@ -9,6 +9,7 @@ also reject overlaps that are only occlusions.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -22,6 +23,9 @@ class ContactConfig:
     min_pixels: int = 10  # fewer touching pixels is not a contact
     max_gap: int = 2  # frames without contact inside one event
     merge_distance: float = 0.02  # m: consecutive events on one object this close are one contact
+    point: Literal["fingertip", "ring"] = "fingertip"  # "fingertip": surface nearest the fingertip; "ring": touched pixels beside the hand
+    finger_radius: float = 0.008  # m, a fingertip's radius: its centre lies this far behind the visible skin
+    snap_distance: float = 0.02  # m: a fingertip further than this from the touched object is not on it
 
 
 def touching_pixels(depth: np.ndarray, hand: np.ndarray, above: np.ndarray, config: ContactConfig) -> np.ndarray:
@@ -45,9 +49,24 @@ def touching_pixels(depth: np.ndarray, hand: np.ndarray, above: np.ndarray, conf
     return np.flatnonzero(ok)
 
 
-def fingertip(hand_points: np.ndarray, heights: np.ndarray) -> np.ndarray | None:
-    """The hand's lowest point above the table (camera frame): a hand reaching down onto a tabletop object
-    touches it first with the finger that reaches furthest down; the other fingers rest higher."""
+def hand_core(hand: np.ndarray) -> np.ndarray:
+    """The hand mask without its outline: edge pixels mix the hand's colour with the depth of whatever
+    lies behind it (the table), and would pass for the lowest point of the hand."""
+    import cv2
+    core = cv2.erode(hand.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    return core if core.sum() >= 20 else hand
+
+
+def fingertip(hand_points: np.ndarray, heights: np.ndarray, touch_points: np.ndarray | None = None,
+              reach: float = 0.025) -> np.ndarray | None:
+    """The lowest point of the hand near the touched pixels (camera frame): a hand reaching down onto a
+    tabletop object touches it with the finger that reaches furthest down there; the other fingers rest
+    higher. Only hand points within `reach` of a touched pixel count, so that stray hand pixels far from
+    the contact (an arm leaving the image over the table) are not taken for the tip."""
+    if touch_points is not None and len(touch_points) and len(hand_points):
+        from scipy.spatial import cKDTree
+        near = cKDTree(touch_points).query(hand_points, distance_upper_bound=reach)[0] < reach
+        hand_points, heights = hand_points[near], heights[near]
     if len(hand_points) < 10:
         return None
     low = np.argsort(heights)[: max(3, len(heights) // 200)]  # a few lowest points, against depth noise

@@ -18,7 +18,7 @@ from demo2robot.errors import InputError
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import inverse, transform
 from demo2robot.io.recording import Recording
-from demo2robot.perception.contacts import contact_point, events, fingertip, touching_pixels
+from demo2robot.perception.contacts import contact_point, events, fingertip, hand_core, touching_pixels
 from demo2robot.perception.frames import FrameAnalysis, PerceptionConfig, analyse_frames, camera_poses
 from demo2robot.perception.fusion import fuse_objects
 from demo2robot.perception.pointcloud import backproject
@@ -82,7 +82,8 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
     trackers = [ObjectTracker(o) for o in objects]
     from scipy.spatial import cKDTree
     trees = [cKDTree(o.vertices) for o in objects]
-    samples: list[list[tuple[int, int, np.ndarray]]] = [[] for _ in spans]  # per event: (frame, object, point)
+    # per event: (frame, object, point, whether the point came from the fingertip)
+    samples: list[list[tuple[int, int, np.ndarray, bool]]] = [[] for _ in spans]
     span_of = {k: e for e, (a, b) in enumerate(spans) for k in range(a, b + 1)}
     start = spans[0][0]
     for k in range(start, len(rec.frames)):
@@ -93,13 +94,19 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
         if k in span_of and len(touching[k]):
             mask = np.zeros(f.depth.size, bool)
             mask[touching[k]] = True
-            hand_pts, _ = backproject(f.depth, intr, a.hand)
-            tip = fingertip(hand_pts, a.plane.height(hand_pts))
-            p = transform(poses[k], contact_point(backproject(f.depth, intr, mask.reshape(f.depth.shape))[0], tip)[None])[0]
+            hand_pts, _ = backproject(f.depth, intr, hand_core(a.hand))
+            touch_pts = backproject(f.depth, intr, mask.reshape(f.depth.shape))[0]
+            tip = fingertip(hand_pts, a.plane.height(hand_pts), touch_pts)
+            p = transform(poses[k], contact_point(touch_pts, tip)[None])[0]
             # which object: the nearest template surface at its current pose
             dists = [trees[i].query(transform(inverse(t.pose), p[None]))[0][0] for i, t in enumerate(trackers)]
             i = int(np.argmin(dists))
-            samples[span_of[k]].append((k, i, transform(inverse(trackers[i].pose), p[None])[0]))
+            q, on_tip = transform(inverse(trackers[i].pose), p[None])[0], False
+            if config.contact.point == "fingertip" and tip is not None:
+                on_surface = _fingertip_on_surface(tip, poses[k], trackers[i].pose, objects[i], trees[i], config.contact)
+                if on_surface is not None:
+                    q, on_tip = on_surface, True
+            samples[span_of[k]].append((k, i, q, on_tip))
         say("tracking", k - start + 1, len(rec.frames) - start)
 
     contacts, used = [], []
@@ -108,7 +115,10 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
             continue
         objs = [s[1] for s in samples[e]]
         obj = max(set(objs), key=objs.count)
-        pts = np.array([s[2] for s in samples[e] if s[1] == obj])
+        mine = [s for s in samples[e] if s[1] == obj]
+        # fingertip estimates, where there are any, are nearer the true point than the touched pixels
+        mine = [s for s in mine if s[3]] or mine
+        pts = np.array([s[2] for s in mine])
         # the first frames of a touch, before the object moves with the hand, are the most reliable
         p = np.median(pts[: max(3, len(pts) // 2)], axis=0)
         _, vid = trees[obj].query(p)
@@ -123,6 +133,18 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
     contacts = [Contact(c.index, order[c.object], c.position, c.vertex, c.frame, c.frames, c.confidence) for c in contacts]
     return Demo(str(rec.path), frame_name, [objects[i] for i in used], contacts, poses, rec.frames[0].color.copy(),
                 hand_frames, n_fuse, config.hands)
+
+
+def _fingertip_on_surface(tip_cam: np.ndarray, T_world_cam: np.ndarray, T_world_obj: np.ndarray, template: Mesh,
+                          tree, config) -> np.ndarray | None:
+    """The template point the fingertip presses on. The camera sees the top of the finger, never the
+    contact under it, so the touched pixels beside the finger are off the true point by up to a finger
+    width (beside a thin stem they are on the next part). The fingertip is a sphere: its centre lies
+    one radius behind the skin the camera sees, along the ray, and the contact is the surface nearest it."""
+    centre = tip_cam + config.finger_radius * tip_cam / np.linalg.norm(tip_cam)
+    c = transform(inverse(T_world_obj) @ T_world_cam, centre[None])[0]
+    d, vid = tree.query(c)
+    return template.vertices[vid].copy() if d < config.snap_distance else None
 
 
 def _merge(contacts: list[Contact], distance: float) -> list[Contact]:

@@ -7,7 +7,7 @@ hashed ScalableTSDFVolume extracts nothing in the open3d 0.20 CPU build used her
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -106,4 +106,7 @@ def fuse_objects(rec, analysis, poses: list[np.ndarray], config) -> list[Mesh]:
     plane, T0 = analysis[0].plane, poses[0]
     up = T0[:3, :3] @ plane.normal
     floor = float(up @ (T0[:3, :3] @ (-plane.d * plane.normal) + T0[:3, 3]))
-    return [close_bottom(m, up, floor) for m in meshes if m.n_faces >= 200]
+    closed = [close_bottom(m, up, floor) for m in meshes if m.n_faces >= 200]
+    # to 0.1 um: multithreaded odometry and fusion differ between runs in the last bits, and remeshing
+    # downstream turns last-bit differences into different meshes; rounded, reruns give the same result
+    return [replace(m, vertices=np.round(m.vertices, 7)) for m in closed]
