@@ -92,13 +92,14 @@ def test_dry_run_slow(task, tmp_path_factory):
 
 
 def test_transferred_keypoints_land_in_the_right_semantic_group(tmp_path_factory):
-    """The issue's goal is 90% of keypoints; measured over all six recipes: 7 of 10 (benchmarks/RESULTS.md,
-    every miss in the group next door). Asserted here at the level reached on the recipes run by
-    default (peel: 2/2, pen: 2/3), so that a regression fails."""
+    """The issue's goal: 90% of keypoints. Over all six recipes (benchmarks/RESULTS.md) 8 of 10 as
+    shipped, 25 of 30 over perturbed repeats: the flower and the shoe flip, the ornament's loop is
+    always taken on the cap. The recipes run by default (peel: 2, pen: 3) were right in every repeat,
+    so they are held to the goal here."""
     hits = []
     for task in FAST + [t for t in SLOW if t in _runs]:
         hits += semantic_hits(task, dry_run(task, tmp_path_factory.mktemp(task)))
-    assert sum(hits) / len(hits) >= 0.75, hits
+    assert sum(hits) / len(hits) >= 0.9, hits
 
 
 

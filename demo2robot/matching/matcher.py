@@ -94,12 +94,26 @@ def prepare_input(mesh: Mesh, config: MatchConfig, timings: dict[str, float] | N
         k = max(config.basis_size, config.fmap.k, config.zoomout or 0)
         basis = spectral_basis(prepared.mesh.vertices, prepared.mesh.faces, k, config.laplacian)
         samples = entropy_samples_of(prepared.mesh.vertices, config.fmap)
+    return _with_extractor(MatchInput(prepared, basis, np.zeros((0, 0)), samples, extractor.used), mesh, extractor,
+                           timed, appearance)
+
+
+def with_features(item: MatchInput, mesh: Mesh, features: FeatureConfig | str, timings: dict[str, float] | None = None,
+                  report: Callable[[str], None] | None = None, appearance: Mesh | None = None) -> MatchInput:
+    """The same prepared mesh and basis with another feature set (`mesh`: the input it was prepared from)."""
+    timings = {} if timings is None else timings
+    features = FeatureConfig(kind=features) if isinstance(features, str) else features
+    return _with_extractor(item, mesh, resolve_features(features), lambda stage: _timed(timings, stage, report),
+                           appearance)
+
+
+def _with_extractor(item: MatchInput, mesh: Mesh, extractor, timed, appearance: Mesh | None) -> MatchInput:
     shown = None
     if extractor.backbone is not None:
         source = appearance if appearance is not None else mesh
-        shown = replace(source, vertices=prepared.transform.apply(source.vertices))
-    features = extractor.features(basis, prepared.mesh.vertices, prepared.mesh.faces, shown, timed)
-    return MatchInput(prepared, basis, features, samples, extractor.used)
+        shown = replace(source, vertices=item.prepared.transform.apply(source.vertices))
+    features = extractor.features(item.basis, item.prepared.mesh.vertices, item.prepared.mesh.faces, shown, timed)
+    return replace(item, features=features, used=extractor.used)
 
 
 def match_meshes(

@@ -17,7 +17,8 @@ from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import make_T
 from demo2robot.grasping.antipodal import Grasp, GraspConfig, sample_grasps
 from demo2robot.io.recording import read_recording
-from demo2robot.matching.matcher import MatchConfig, match_meshes
+from demo2robot.matching.local_quality import local_distortion, patch_transfer
+from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs, prepare_input, with_features
 from demo2robot.perception.demo import Demo, process_demo
 from demo2robot.perception.frames import PerceptionConfig
 from demo2robot.perception.scan import Scan, process_scan
@@ -33,6 +34,13 @@ GRIPPER_SECONDS = 0.5  # a gripper action holds the arm still this long
 PREGRASP_CLEARANCE = 0.04  # m above the table top for the pre-grasp pose
 
 
+@dataclass(frozen=True)
+class KeypointTransfer:
+    vertex: int  # on the target object's mesh
+    features: str  # the feature set whose map moved it
+    distortion: dict[str, float]  # local distortion of each candidate map at the keypoint
+
+
 @dataclass
 class StepPlan:
     step: Step
@@ -44,6 +52,7 @@ class StepPlan:
     trajectory: JointTrajectory
     start: float  # s on the plan's clock
     gripper: list[tuple[float, float]] = field(default_factory=list)  # (s on the plan's clock, width m)
+    transfer: KeypointTransfer | None = None  # how the keypoint came across from the template
 
 
 @dataclass
@@ -95,7 +104,8 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
     arms = {name: arm_setup(name, cal) for name in sorted({s.arm for s in recipe.steps})}
     workspace = workspace_of(cal)
     state = {name: np.array(a.cal.home) for name, a in arms.items()}
-    matches: dict[tuple[int, int], np.ndarray] = {}
+    prepared: dict[tuple[str, int], dict[str, MatchInput]] = {}
+    maps: dict[tuple[int, int], dict[str, MatchResult]] = {}
     clock, steps = 0.0, []
     for step in recipe.steps:
         if step.contact >= len(demo.contacts):
@@ -105,20 +115,50 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
         t_index = _choose_target(scan, template, step.target_object)
         target = scan.objects[t_index]
         key = (contact.object, t_index)
-        if key not in matches:
+        if key not in maps:
             say(f"matching template {contact.object} to target object {t_index}")
-            result = match_meshes(template, target, MatchConfig(features=recipe.match.features,
-                                                                  vertices=recipe.match.vertices))
-            matches[key] = result.source_to_target
-            log.info("matched template %d -> target %d with %s", contact.object, t_index, result.features.backbone)
-        keypoint = target.vertices[matches[key][contact.vertex]]
+            src = _prepared(prepared, ("template", contact.object), template, recipe.match)
+            tgt = _prepared(prepared, ("target", t_index), target, recipe.match)
+            maps[key] = {kind: match_inputs(src[kind], tgt[kind], MatchConfig(features=kind, vertices=recipe.match.vertices))
+                         for kind in src}
+            for kind, result in maps[key].items():
+                log.info("matched template %d -> target %d with %s features (%s)", contact.object, t_index, kind,
+                         result.features.backbone)
+        choice = _transfer(maps[key], template, target, contact, recipe.match.transfer_radius)
+        log.info("step %s: keypoint moved with the %s map (local distortion %s)", step.name, choice.features,
+                 ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items()))
+        keypoint = target.vertices[choice.vertex]
         setup = arms[step.arm]
         say(f"planning {step.name}")
         sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock)
+        sp.transfer = choice
         state[step.arm] = sp.trajectory.q[-1].copy()
         clock = sp.start + sp.trajectory.duration + 1.0 / setup.cal.rate_hz  # the next command, one period on
         steps.append(sp)
     return Plan(recipe, demo, scan, arms, steps)
+
+
+def _prepared(cache: dict, key: tuple[str, int], mesh: Mesh, options) -> dict[str, MatchInput]:
+    """The mesh remeshed and its basis computed once, with each candidate feature set on top."""
+    if key not in cache:
+        first = prepare_input(mesh, MatchConfig(features=options.features, vertices=options.vertices))
+        kinds = [options.features] + [k for k in options.alternatives if k != options.features]
+        cache[key] = {options.features: first, **{k: with_features(first, mesh, k) for k in kinds[1:]}}
+    return cache[key]
+
+
+def _transfer(maps: dict[str, MatchResult], template: Mesh, target: Mesh, contact, radius: float) -> KeypointTransfer:
+    """The contact through the candidate map that is least distorted around it, as a patch."""
+    distortion = {}
+    for kind, r in maps.items():
+        distortion[kind] = local_distortion(r.source.mesh.vertices, r.source.mesh.faces, r.target.mesh.vertices,
+                                            r.target.mesh.faces, r.remeshed_source_to_target,
+                                            int(r.source.from_input[contact.vertex]))
+    kind = min(distortion, key=distortion.get)
+    r = maps[kind]
+    vertex = patch_transfer(template.vertices, target.vertices, r.target_to_source, r.source_to_target,
+                            contact.position, contact.vertex, radius)
+    return KeypointTransfer(vertex, kind, distortion)
 
 
 def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoint: np.ndarray, cal: Calibration,
@@ -175,24 +215,29 @@ def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, gra
         T_up = T_now.copy()
         T_up[2, 3] += 0.12
         detour = ik_chain(setup, q0, [T_up], step.name, "lift before the move")
-    waypoints = [q0, *detour, q_pre, *q_line]
-    labels, gripper = [0] * (len(waypoints) - 1), []
+    waypoints = [q0, *detour, q_pre]
+    through: set[int] = set()  # the IK points inside each straight line: driven through, not stopped at
+
+    def line(points: list[np.ndarray]) -> None:
+        through.update(range(len(waypoints), len(waypoints) + len(points) - 1))
+        waypoints.extend(points)
+
+    line(q_line)
     names = [step.name]
     T_last = T_goal
     for move in step.moves:
         T_next = _moved(T_goal, move)
-        waypoints += ik_chain(setup, waypoints[-1], interpolate(T_last, T_next, APPROACH_SAMPLES), step.name, "move")
-        labels += [0] * APPROACH_SAMPLES
+        line(ik_chain(setup, waypoints[-1], interpolate(T_last, T_next, APPROACH_SAMPLES), step.name, "move"))
         T_last = T_next
     if step.retreat > 0:
         T_back = T_last.copy()
         T_back[:3, 3] -= step.retreat * z
-        waypoints += ik_chain(setup, waypoints[-1], interpolate(T_last, T_back, APPROACH_SAMPLES), step.name, "retreat")
-        labels += [0] * APPROACH_SAMPLES
+        line(ik_chain(setup, waypoints[-1], interpolate(T_last, T_back, APPROACH_SAMPLES), step.name, "retreat"))
+    labels, gripper = [0] * (len(waypoints) - 1), []
     # the arm rests at the grasp while the gripper closes
     grasp_index = len(detour) + len(q_line) + 1
     traj = chain(setup.name, waypoints, labels, names, setup.limits, setup.cal.rate_hz,
-                 dwell={grasp_index: GRIPPER_SECONDS})
+                 dwell={grasp_index: GRIPPER_SECONDS}, through=through)
     t_grasp = _arrival_time(traj, waypoints[grasp_index])
     if step.gripper_after != "keep":  # "keep": a held tool stays held (a poke with the pen)
         gripper.append((start, width_open))

@@ -88,7 +88,10 @@ def summary(plan: Plan, reports: dict[str, ArmReport], log_path: Path | None) ->
         "arms": {n: {"samples": r.samples, "rate_hz": r.rate_hz, "duration_s": round(r.duration, 3),
                      "peak_velocity_fraction": round(r.peak_velocity_fraction, 4)} for n, r in reports.items()},
         "keypoints": [{"step": sp.step.name, "contact": sp.step.contact, "target_object": sp.target_object,
-                       "position": [round(float(x), 5) for x in sp.keypoint]} for sp in plan.steps],
+                       "position": [round(float(x), 5) for x in sp.keypoint],
+                       "features": sp.transfer.features if sp.transfer else None,
+                       "local_distortion": {k: round(v, 4) for k, v in sp.transfer.distortion.items()} if sp.transfer else None}
+                      for sp in plan.steps],
         "grasps": [{"step": sp.step.name, "arm": sp.arm, "action": sp.step.action,
                     "tcp_pose": np.round(sp.tcp_goal, 5).tolist(),
                     "width": None if sp.grasp is None else round(sp.grasp.width, 4),

@@ -41,6 +41,11 @@ class MatchOptions(BaseModel):
     model_config = ConfigDict(extra="forbid")
     features: str = "auto"
     vertices: int = Field(2000, ge=200)
+    # further feature sets to match with; each keypoint takes the map that keeps geodesic distances
+    # around it best (matching/local_quality.py): the learned features fold some thin, nearly
+    # symmetric shapes (a pen's grip onto its back end) that intrinsic HKS/WKS features get right
+    alternatives: list[str] = Field(default_factory=lambda: ["geometric"])
+    transfer_radius: float = Field(0.01, ge=0, description="m: a keypoint moves as the medoid of this patch's image")
 
 
 class Recipe(BaseModel):

@@ -1,0 +1,58 @@
+"""Where a dense map can be trusted for one keypoint, and how to move the keypoint with it.
+
+A map may be right on most of a shape and wrong around the one point a robot needs (a pen whose grip
+lands on its back end). Two measures, both unsupervised:
+
+- local distortion: geodesic distances between the keypoint and sample points, against the
+  distances between their images. A map that keeps them is locally near-isometric there; the map with the lower
+  value is used for that keypoint when several candidate maps (feature sets) are at hand;
+- patch transfer: the keypoint moves as the medoid of the target vertices whose pull-back lands
+  within a radius of it (the preimage of a small patch), not as one vertex's image, which a single
+  bad nearest-neighbour assignment would send astray.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from demo2robot.geometry.geodesic import geodesic_from
+
+
+def local_distortion(source_vertices: np.ndarray, source_faces: np.ndarray, target_vertices: np.ndarray,
+                     target_faces: np.ndarray, source_to_target: np.ndarray, keypoint: int, samples: int = 200,
+                     seed: int = 0) -> float:
+    """Mean |d_S(k, s_j) - d_T(T(k), T(s_j))| over random sample vertices s_j, over the mean d_S(k, s_j)
+    (dimensionless; 0 for an isometry). All on the meshes the map was computed between."""
+    rng = np.random.default_rng(seed)
+    idx = rng.choice(len(source_vertices), min(samples, len(source_vertices)), replace=False)
+    d_source = _both_ways(source_vertices, source_faces, keypoint, idx)
+    d_target = _both_ways(target_vertices, target_faces, int(source_to_target[keypoint]), source_to_target[idx])
+    return float(np.abs(d_source - d_target).mean() / max(d_source.mean(), 1e-12))
+
+
+def _both_ways(vertices: np.ndarray, faces: np.ndarray, a: int, b: np.ndarray) -> np.ndarray:
+    """Geodesic distances a -> b[j], averaged with b[j] -> a: the heat method is not symmetric, and its
+    one-way error is of the size of the differences between candidate maps."""
+    from_a = geodesic_from(vertices, faces, [a])[0][b]
+    unique, where = np.unique(b, return_inverse=True)
+    to_a = geodesic_from(vertices, faces, unique)[:, a][where]
+    return 0.5 * (from_a + to_a)
+
+
+def medoid(points: np.ndarray, at_most: int = 400, seed: int = 0) -> int:
+    """Index of the point with the least summed distance to the others (a subsample for large sets)."""
+    idx = np.arange(len(points))
+    if len(idx) > at_most:
+        idx = np.random.default_rng(seed).choice(idx, at_most, replace=False)
+    P = points[idx]
+    return int(idx[np.argmin(np.linalg.norm(P[:, None] - P[None], axis=2).sum(axis=1))])
+
+
+def patch_transfer(source_vertices: np.ndarray, target_vertices: np.ndarray, target_to_source: np.ndarray,
+                   source_to_target: np.ndarray, point: np.ndarray, vertex: int, radius: float) -> int:
+    """Target vertex for the source keypoint (`point`, nearest source vertex `vertex`): the medoid of the
+    target vertices mapped to within `radius` of it; the vertex's own image when none is."""
+    near = np.flatnonzero(np.linalg.norm(source_vertices[target_to_source] - point, axis=1) < radius)
+    if len(near) == 0:
+        return int(source_to_target[vertex])
+    return int(near[medoid(target_vertices[near])])

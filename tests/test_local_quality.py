@@ -1,0 +1,65 @@
+"""Per-keypoint map quality (local distortion), patch transfer, and one prepared mesh with two feature sets."""
+
+import numpy as np
+import trimesh
+
+from demo2robot.datasets.synthetic.categories import CATEGORIES
+from demo2robot.datasets.synthetic.generate import make_instance
+from demo2robot.matching.local_quality import local_distortion, medoid, patch_transfer
+from demo2robot.matching.matcher import MatchConfig, prepare_input, with_features
+
+
+def _bar():
+    """A 3 x 1 x 1 box, finely triangulated: not symmetric about any plane through x once a bump is added."""
+    m = trimesh.creation.box(extents=[3.0, 1.0, 1.0])
+    for _ in range(3):
+        m = m.subdivide()
+    v = np.asarray(m.vertices).copy()
+    v[:, 1] += 0.3 * np.exp(-((v[:, 0] - 1.0) ** 2) / 0.1) * (v[:, 1] > 0)  # a bump near one end
+    return v, np.asarray(m.faces)
+
+
+def test_local_distortion_is_zero_for_identity_and_large_for_a_fold():
+    v, f = _bar()
+    n = len(v)
+    identity = np.arange(n)
+    end = int(np.argmax(v[:, 0]))  # keypoint at the +x end
+    assert local_distortion(v, f, v, f, identity, end) < 1e-9
+    # a map right everywhere except that the +x half folds onto the -x half (mirror in x)
+    from scipy.spatial import cKDTree
+    mirrored = cKDTree(v).query(v * [-1, 1, 1])[1]
+    folded = np.where(v[:, 0] > 0.5, mirrored, identity)
+    assert local_distortion(v, f, v, f, folded, end) > 0.3
+    # far from the fold the same map is still good at the keypoint's own image... but the keypoint
+    # at the -x end sees every sample beyond x = 0.5 misplaced: its distortion is between the two
+    start = int(np.argmin(v[:, 0]))
+    assert 0 < local_distortion(v, f, v, f, folded, start) < local_distortion(v, f, v, f, folded, end)
+
+
+def test_patch_transfer_ignores_one_bad_vertex():
+    v, _ = _bar()
+    n = len(v)
+    k = int(np.argmax(v[:, 0]))
+    s2t = np.arange(n)
+    s2t[k] = int(np.argmin(v[:, 0]))  # the keypoint's own vertex sent to the far end
+    t2s = np.arange(n)
+    got = patch_transfer(v, v, t2s, s2t, v[k], k, radius=0.4)
+    assert np.linalg.norm(v[got] - v[k]) < 0.4  # the patch's image, not the one wrong vertex
+    # no target vertex comes back within the radius: the vertex's own image is all there is
+    assert patch_transfer(v, v, np.zeros(n, int), s2t, v[k], k, radius=1e-6) == s2t[k]
+
+
+def test_medoid_of_a_cluster_with_an_outlier():
+    P = np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.05, 0.05, 0], [5, 5, 5]], float)
+    assert medoid(P) == 3
+
+
+def test_with_features_keeps_the_prepared_mesh_and_basis():
+    mesh = make_instance(CATEGORIES["mug"], 0).color_mesh
+    config = MatchConfig(features="geometric", vertices=600)
+    first = prepare_input(mesh, config)
+    again = with_features(first, mesh, "geometric")
+    assert again.prepared is first.prepared and again.basis is first.basis
+    np.testing.assert_allclose(again.features, first.features)
+    colour = with_features(first, mesh, "colour")
+    assert colour.used.kind == "colour" and colour.features.shape[0] == first.features.shape[0]
