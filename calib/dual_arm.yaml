@@ -13,6 +13,8 @@ arms:
     tcp_offset: {xyz: [0.0, 0.0, 0.16], rpy_deg: [0, 0, 0]}   # Robotiq 2F-85: pads 16 cm from the flange
     rate_hz: 125                                              # CB3 controller (500 for e-Series)
     gripper: {name: robotiq_2f85, max_opening: 0.085}
+    # real runs: the Robotiq URCap's socket on the UR controller (counts from the URCap's auto-calibration)
+    gripper_driver: {kind: robotiq_urcap, port: 63352, stroke: 0.085, open_count: 0, closed_count: 255, speed: 255, force: 100}
     limits:
       velocity_scale: 0.5
       acceleration: [2.0, 2.0, 2.0, 3.0, 3.0, 3.0]

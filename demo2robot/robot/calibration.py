@@ -1,6 +1,6 @@
 """Calibration files (calib/*.yaml): each arm's base pose in the shared world frame, its TCP offset,
-gripper, controller rate, planning limits and home; the camera-to-flange (wrist camera) extrinsics
-when known; the workspace box and the table top. Validated on load: unknown keys are errors."""
+gripper and its driver, controller rate, planning limits and home; the camera-to-flange (wrist camera)
+and camera-to-base (fixed camera) extrinsics when known; the workspace box and the table top. Validated on load: unknown keys are errors."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from demo2robot.grasping.gripper import GripperModel
+from demo2robot.robot.grippers.robotiq import RobotiqConfig
 
 
 class Pose(BaseModel):
@@ -46,8 +47,10 @@ class ArmCalibration(BaseModel):
     base_pose: Pose  # T_world_base (the controller's base frame)
     tcp_offset: Pose  # T_flange_tcp: the grasp frame's origin and axes (z = approach) on the tool flange
     camera_to_flange: Pose | None = None  # T_flange_camera of a wrist camera (hand-eye)
+    camera_to_base: Pose | None = None  # T_base_camera of a camera fixed beside this arm (eye-to-hand)
     rate_hz: float = Field(gt=0)
     gripper: GripperModel = GripperModel()
+    gripper_driver: RobotiqConfig | None = None  # how a real run drives the fingers (UR: the Robotiq URCap)
     limits: Limits
     home: list[float] = Field(min_length=6, max_length=6)
     # servoJ parameters (UR only); the driver checks their documented ranges

@@ -19,7 +19,7 @@ GAIN_RANGE = (100.0, 2000.0)
 
 class UR5Arm:
     def __init__(self, host: str, rate_hz: float = 500.0, lookahead: float = 0.1, gain: float = 300.0,
-                 watchdog_periods: int = 5, control=None, receive=None):
+                 watchdog_periods: int = 5, control=None, receive=None, gripper=None):
         if not LOOKAHEAD_RANGE[0] <= lookahead <= LOOKAHEAD_RANGE[1]:
             raise InputError(None, f"servoJ lookahead {lookahead} s outside {LOOKAHEAD_RANGE}")
         if not GAIN_RANGE[0] <= gain <= GAIN_RANGE[1]:
@@ -39,6 +39,7 @@ class UR5Arm:
                 raise InputError(None, f"cannot connect to the UR5 at {host} ({exc})") from None
         self.control, self.receive = control, receive
         self.servoing = False
+        self.hand = gripper  # e.g. robotiq.RobotiqURCap; None: the recipe's gripper steps abort
 
     def _check(self) -> None:
         if not self.receive.isConnected() or not self.control.isConnected():
@@ -85,10 +86,16 @@ class UR5Arm:
             self.servoing = False
 
     def gripper(self, width: float) -> None:
-        raise ArmAborted("ur5: no gripper driver is configured (the recipe's gripper steps need one)")
+        if self.hand is None:
+            raise ArmAborted("ur5: no gripper driver is configured (set gripper_driver in the calibration file)")
+        self._stop_servo()  # the arm rests while the fingers move: the plan dwells here
+        self._check()
+        self.hand.move(width)
 
     def close(self) -> None:
         self._stop_servo()
+        if self.hand is not None:
+            self.hand.close()
         self.control.stopScript()
         self.control.disconnect()
         self.receive.disconnect()
