@@ -452,7 +452,7 @@ def record(
     seconds: Optional[float] = typer.Option(None, help="stop after this long (at --fps)"),
     frames: Optional[int] = typer.Option(None, help="stop after this many frames"),
     fps: float = typer.Option(10.0, help="frame rate (sim: the stamps' spacing; realsense: 6, 15, 30)"),
-    scene: str = typer.Option("banana", help="sim scene: banana, one of the six task names, or charuco (hand-eye views)"),
+    scene: str = typer.Option("banana", help="sim scene: banana, one of the six task names, charuco (wrist hand-eye views) or charuco_static (fixed camera, board on the arm)"),
     task: Optional[str] = typer.Option(None, help="task name for the metadata (default: the scene's task)"),
     role: str = typer.Option("demo", help="sim: demo (scan orbit, then the hand) | target (orbit scan only)"),
     color_format: str = typer.Option("jpeg", help="jpeg | png | rgb8"),
@@ -485,14 +485,15 @@ def record(
             def progress(k, n):
                 report(f"frame {k}" + (f"/{n}" if n else ""))
 
-            if camera == "sim" and scene == "charuco":
+            if camera == "sim" and scene in ("charuco", "charuco_static"):
                 from demo2robot.simulation.charuco_scene import record_charuco
                 n = record_charuco(out, frames=limit or 14, fps=fps, seed=seed,
-                                   should_stop=lambda: stop["signal"] is not None, progress=progress)
+                                   should_stop=lambda: stop["signal"] is not None, progress=progress,
+                                   mount="static" if scene == "charuco_static" else "wrist")
             elif camera == "sim":
                 from demo2robot.simulation.record import SimConfig, record_sim
                 if scene not in SCENES:
-                    raise InputError(None, f"unknown scene {scene!r} (known: {', '.join(SCENES)}, charuco)")
+                    raise InputError(None, f"unknown scene {scene!r} (known: {', '.join(SCENES)}, charuco, charuco_static)")
                 if role not in ("demo", "target"):
                     raise InputError(None, f"--role must be demo or target, not {role!r}")
                 cfg = SimConfig(scene=scene, role=role, scan_frames=scan_frames, fps=fps, max_frames=limit,
@@ -659,7 +660,11 @@ def _make_arms(plan, cal, addresses: dict[str, str], dry_run: bool) -> dict:
             arms[name] = SimArm(name, setup.cal.rate_hz, setup.limits, setup.cal.home, setup.cal.gripper.max_opening)
         elif setup.cal.model == "ur5":
             from demo2robot.robot.arms.ur5 import UR5Arm
-            arm = UR5Arm(addresses[name], setup.cal.rate_hz, setup.cal.lookahead, setup.cal.gain)
+            gripper = None
+            if setup.cal.gripper_driver is not None:
+                from demo2robot.robot.grippers.robotiq import RobotiqURCap
+                gripper = RobotiqURCap(addresses[name], setup.cal.gripper_driver)
+            arm = UR5Arm(addresses[name], setup.cal.rate_hz, setup.cal.lookahead, setup.cal.gain, gripper=gripper)
             arm.move_to(setup.cal.home)  # the plan starts at home
             arms[name] = arm
         else:
@@ -670,29 +675,35 @@ def _make_arms(plan, cal, addresses: dict[str, str], dry_run: bool) -> dict:
 
 @app.command()
 def calibrate(
-    mcap: Path = typer.Option(..., "--mcap", help="recording of ChArUco views from a wrist camera, with /arm/tool_pose"),
+    mcap: Path = typer.Option(..., "--mcap", help="recording of ChArUco views with /arm/tool_pose"),
     calib: Path = typer.Option(..., "--calib", help="calibration YAML to start from"),
-    arm: str = typer.Option(..., "--arm", help="the arm that carries the camera"),
-    out: Path = typer.Option(..., "--out", "-o", help="calibration YAML to write (camera_to_flange set)"),
+    arm: str = typer.Option(..., "--arm", help="the arm that carries the camera (wrist) or the board (static)"),
+    out: Path = typer.Option(..., "--out", "-o", help="calibration YAML to write (camera_to_flange or camera_to_base set)"),
     method: str = typer.Option("park", help="calibrateHandEye method: park | tsai | daniilidis"),
+    mount: str = typer.Option("wrist", help="wrist: camera on the flange, board still | static: camera still, board on the flange"),
 ) -> None:
-    """Hand-eye calibration (OpenCV calibrateHandEye) of a wrist camera from ChArUco views."""
+    """Hand-eye calibration (OpenCV calibrateHandEye) from ChArUco views: a wrist camera, or a fixed one."""
     from demo2robot.io.recording import read_recording
     from demo2robot.perception.handeye import hand_eye
     from demo2robot.robot.calibration import Pose, load_calibration, save_calibration
 
     if method not in ("park", "tsai", "daniilidis"):
         raise InputError(None, f"--method must be park, tsai or daniilidis, not {method!r}")
+    if mount not in ("wrist", "static"):
+        raise InputError(None, f"--mount must be wrist or static, not {mount!r}")
     if out.suffix.lower() not in (".yaml", ".yml"):
         raise InputError(out, "output file must end in .yaml")
     cal = load_calibration(calib)
     if arm not in cal.arms:
         raise InputError(calib, f"has no arm {arm!r} (it has {', '.join(cal.arms)})")
-    result = hand_eye(read_recording(mcap), method=method)
-    cal.arms[arm].camera_to_flange = Pose.of(result.T_flange_camera)
+    result = hand_eye(read_recording(mcap), method=method, mount=mount)
+    if mount == "wrist":
+        cal.arms[arm].camera_to_flange = Pose.of(result.T)
+    else:
+        cal.arms[arm].camera_to_base = Pose.of(result.T)
     save_calibration(cal, out)
-    p = result.T_flange_camera[:3, 3]
-    typer.echo(f"{arm}: camera at {np.round(1000 * p, 1).tolist()} mm on the flange from {result.views} views "
+    where = "on the flange" if mount == "wrist" else "in the base frame"
+    typer.echo(f"{arm}: camera at {np.round(1000 * result.T[:3, 3], 1).tolist()} mm {where} from {result.views} views "
                f"(board position spread {result.spread_mm:.2f} mm) -> {out}")
 
 

@@ -34,6 +34,7 @@ GT_POSES_TOPIC = "/ground_truth/object_poses"
 GT_CAMERA_TOPIC = "/ground_truth/camera_pose"
 GT_CONTACTS_TOPIC = "/ground_truth/contacts"
 GT_HAND_EYE_TOPIC = "/ground_truth/camera_to_flange"
+GT_EYE_TO_HAND_TOPIC = "/ground_truth/camera_to_base"
 ARM_POSE_TOPIC = "/arm/tool_pose"  # T_base_tool0 of the arm carrying the camera, per frame
 METADATA_NAME = "demo2robot"
 CAMERA_FRAME = "camera_color_optical_frame"
@@ -132,6 +133,7 @@ class GroundTruth:
     camera_poses: list[tuple[int, np.ndarray]]  # [(stamp, T_world_camera)]
     contacts: list[dict]  # {"object", "keypoint", "group", "position_object" [3], "stamp_ns"}
     camera_to_flange: np.ndarray | None = None  # hand-eye recordings: the true T_flange_camera
+    camera_to_base: np.ndarray | None = None  # eye-to-hand recordings: the true T_base_camera
 
     def object_pose_at(self, name: str, stamp: int) -> np.ndarray:
         poses = self.object_poses[name]
@@ -499,7 +501,7 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
     path = Path(path)
     raw = _read_raw(path, keep=lambda topic: topic.startswith(GT_PREFIX))
     _, _, FrameTransform_pb2, _, SceneUpdate_pb2 = _pb()
-    objects, poses, cams, contacts, hand_eye = {}, {}, [], [], None
+    objects, poses, cams, contacts, hand_eye, eye_to_hand = {}, {}, [], [], None, None
     for channel, message in raw.messages:
         if channel.topic == GT_OBJECTS_TOPIC:
             update = _decode(channel, message, SceneUpdate_pb2.SceneUpdate)
@@ -514,17 +516,19 @@ def read_ground_truth(path: str | Path) -> GroundTruth:
         elif channel.topic == GT_POSES_TOPIC:
             tf = _decode(channel, message, FrameTransform_pb2.FrameTransform)
             poses.setdefault(tf.child_frame_id, []).append((message.log_time, _matrix(tf.translation, tf.rotation)))
-        elif channel.topic in (GT_CAMERA_TOPIC, GT_HAND_EYE_TOPIC):
+        elif channel.topic in (GT_CAMERA_TOPIC, GT_HAND_EYE_TOPIC, GT_EYE_TO_HAND_TOPIC):
             tf = _decode(channel, message, FrameTransform_pb2.FrameTransform)
             if channel.topic == GT_HAND_EYE_TOPIC:
                 hand_eye = _matrix(tf.translation, tf.rotation)
+            elif channel.topic == GT_EYE_TO_HAND_TOPIC:
+                eye_to_hand = _matrix(tf.translation, tf.rotation)
             else:
                 cams.append((message.log_time, _matrix(tf.translation, tf.rotation)))
         elif channel.topic == GT_CONTACTS_TOPIC:
             contacts.append({**json.loads(message.data), "stamp_ns": int(message.log_time)})
-    if not objects and hand_eye is None:
+    if not objects and hand_eye is None and eye_to_hand is None:
         raise InputError(path, "recording has no ground truth (not a synthetic recording)")
-    return GroundTruth(objects, poses, cams, contacts, hand_eye)
+    return GroundTruth(objects, poses, cams, contacts, hand_eye, eye_to_hand)
 
 
 def copy_recording(src: str | Path, dst: str | Path, drop_prefix: str | None = GT_PREFIX,

@@ -36,6 +36,7 @@ class Surface:
     # a planar image texture: (image (H, W) or (H, W, 3) in [0, 1], x0, y0, width, height) on z = const,
     # image row 0 at y0 + height (a board lying face up, seen the right way round from above)
     texture: tuple | None = None
+    texture_frame: np.ndarray | None = None  # T_world_local: the texture lies on the local z = const plane
 
 
 @dataclass
@@ -106,8 +107,10 @@ def render_rgbd(surfaces: list[Surface], intr: Intrinsics, T_world_camera: np.nd
             albedo[sel] = table_texture(points[sel])
         elif s.texture is not None:
             img, x0, y0, tex_w, tex_h = s.texture
-            u = np.clip(((points[sel, 0] - x0) / tex_w * img.shape[1]).astype(int), 0, img.shape[1] - 1)
-            v = np.clip(((y0 + tex_h - points[sel, 1]) / tex_h * img.shape[0]).astype(int), 0, img.shape[0] - 1)
+            local = points[sel] if s.texture_frame is None else \
+                (points[sel] - s.texture_frame[:3, 3]) @ s.texture_frame[:3, :3]
+            u = np.clip(((local[:, 0] - x0) / tex_w * img.shape[1]).astype(int), 0, img.shape[1] - 1)
+            v = np.clip(((y0 + tex_h - local[:, 1]) / tex_h * img.shape[0]).astype(int), 0, img.shape[0] - 1)
             texel = img[v, u]
             albedo[sel] = texel[:, None] * np.ones(3) if texel.ndim == 1 else texel
         else:
