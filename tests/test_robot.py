@@ -216,3 +216,22 @@ def test_calibration_round_trip_and_unknown_keys(tmp_path):
     bad.write_text(CALIB.read_text().replace("table_z: 0.0", "table_z: 0.0\ntable_colour: red"))
     with pytest.raises(InputError, match="table_colour"):
         load_calibration(bad)
+
+
+def test_chain_drives_through_the_points_of_a_line():
+    robot = load_robot("ur5")
+    lim = limits_for(robot)
+    home = np.array(robot.spec.home)
+    line = [home + s * np.array([0.3, -0.2, 0.2, 0.0, 0.1, 0.0]) for s in np.linspace(0, 1, 7)]
+    stop = chain("ur5", line, [0] * 6, ["l"], lim, 125.0)
+    flow = chain("ur5", line, [0] * 6, ["l"], lim, 125.0, through=set(range(1, 6)))
+    assert flow.duration < 0.6 * stop.duration
+    assert np.allclose(flow.q[-1], line[-1], atol=1e-9) and np.abs(flow.qd[-1]).max() < 1e-9  # rests at the end
+    for q in line[1:-1]:  # passes each inner point moving, where the rest-to-rest chain stops
+        k = np.argmin(np.abs(flow.q - q).max(axis=1))
+        assert np.abs(flow.q[k] - q).max() < 5e-3 and np.abs(flow.qd[k]).max() > 0.1 * lim.velocity.max()
+    assert (np.abs(flow.qd) <= lim.velocity + 1e-9).all() and (np.abs(flow.qdd) <= lim.acceleration + 1e-9).all()
+    assert (np.abs(np.diff(flow.qdd, axis=0) * 125.0) <= lim.jerk * 1.05).all()
+    # a dwell point is never passed at speed
+    held = chain("ur5", line, [0] * 6, ["l"], lim, 125.0, dwell={3: 0.2}, through=set(range(1, 6)))
+    assert len(np.flatnonzero(np.all(np.abs(held.q - line[3]) < 1e-12, axis=1))) >= 0.2 * 125 - 1

@@ -1,5 +1,6 @@
 """Jerk-limited joint trajectories with Ruckig: state-to-state segments chained through waypoints (the
-pip build of ruckig has no intermediate waypoints), sampled at the controller's rate."""
+pip build of ruckig has no intermediate waypoints), resting at corners and passing the points inside a
+straight line at speed, sampled at the controller's rate."""
 
 from __future__ import annotations
 
@@ -71,21 +72,65 @@ class _Hold:
         return list(self.q), z, z
 
 
+class _Path:
+    """A run of waypoints driven through without stopping: a cubic spline through them in joint space,
+    timed by one jerk-limited rest-to-rest move of its parameter u in [0, 1] (path-velocity
+    decomposition). The parameter's limits keep q' u_dot, q' u_ddot + q'' u_dot^2 and the jerk terms
+    inside the joint limits, from the spline's largest derivatives, with a margin."""
+
+    def __init__(self, waypoints: list[np.ndarray], limits: MotionLimits, margin: float = 0.9):
+        from scipy.interpolate import CubicSpline
+        q = np.asarray(waypoints, float)
+        knots = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(q, axis=0), axis=1))])
+        self.spline = CubicSpline(knots / knots[-1], q, bc_type="natural")
+        u = np.linspace(0.0, 1.0, 400)
+        d1, d2, d3 = (np.abs(self.spline(u, n)).max(axis=0) + 1e-9 for n in (1, 2, 3))
+        v, a, j = (margin * x for x in (limits.velocity, limits.acceleration, limits.jerk))
+        vu = float(np.min(v / d1))
+        while True:  # the curvature terms take their share of the acceleration and jerk budgets
+            au = float(np.min((a - d2 * vu ** 2) / d1))
+            ju = float(np.min((j - d3 * vu ** 3 - 3 * d2 * vu * max(au, 0.0)) / d1))
+            if au > 0 and ju > 0:
+                break
+            vu *= 0.7
+        one = MotionLimits(np.zeros(1), np.ones(1), np.array([vu]), np.array([au]), np.array([ju]))
+        self.timing = segment(np.zeros(1), np.ones(1), one)
+        self.duration = self.timing.duration
+
+    def at_time(self, t: float):
+        (u,), (ud,), (udd,) = self.timing.at_time(t)
+        d1, d2 = self.spline(u, 1), self.spline(u, 2)
+        return list(self.spline(u)), list(d1 * ud), list(d2 * ud ** 2 + d1 * udd)
+
+
 def chain(arm: str, waypoints: list[np.ndarray], steps: list[int], names: list[str], limits: MotionLimits,
-          rate_hz: float, dwell: dict[int, float] | None = None) -> JointTrajectory:
-    """Rest-to-rest segments through `waypoints`, with optional dwells (waypoint index -> seconds),
+          rate_hz: float, dwell: dict[int, float] | None = None, through: set[int] | None = None) -> JointTrajectory:
+    """Segments through `waypoints`, resting at each except those in `through` (driven through along a
+    spline, see _Path) and with optional dwells (waypoint index -> seconds; a dwell always rests),
     sampled on the controller's clock: one sample per period, each piece evaluated at the global sample
     times, so the commanded stream's jerk stays within the segments' own. steps[k] labels segment k."""
     if len(waypoints) < 2:
         return JointTrajectory.hold(arm, rate_hz, waypoints[0], 1.0 / rate_hz, steps[0] if steps else 0, names)
     dwell = dwell or {}
+    through = {i for i in (through or set()) if 0 < i < len(waypoints) - 1 and dwell.get(i, 0) <= 0}
     pieces, labels = [], []
-    for k in range(len(waypoints) - 1):
+    k = 0
+    while k < len(waypoints) - 1:
         if dwell.get(k, 0) > 0:
             pieces.append(_Hold(waypoints[k], dwell[k]))
             labels.append(steps[k])
-        pieces.append(segment(waypoints[k], waypoints[k + 1], limits))
-        labels.append(steps[k])
+        end = k + 1
+        while end in through:
+            end += 1
+        run = waypoints[k:end + 1]
+        if end > k + 1 and np.all(np.linalg.norm(np.diff(np.asarray(run, float), axis=0), axis=1) > 1e-9):
+            pieces.append(_Path(run, limits))
+            labels.append(steps[k])
+        else:  # a repeated point has no direction to pass it in: rest at each
+            for m in range(k, end):
+                pieces.append(segment(waypoints[m], waypoints[m + 1], limits))
+                labels.append(steps[m])
+        k = end
     if dwell.get(len(waypoints) - 1, 0) > 0:
         pieces.append(_Hold(waypoints[-1], dwell[len(waypoints) - 1]))
         labels.append(steps[-1])
