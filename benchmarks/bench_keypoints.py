@@ -5,7 +5,8 @@ turns such differences into different meshes, so each repeat is an independent d
 result; the hit rate over repeats is the figure to trust, not one run's.
 
 Per keypoint: right object and semantic group on the synthetic target (ground truth from the target
-recording). Goal (issue 6): at least 90 % of keypoints.
+recording). Goal (issue 6): at least 90 % of keypoints. Peers in the same runs: each single map's
+image of the contact vertex (the transfer before the per-keypoint choice and the patch).
 
 Run: .venv/bin/python benchmarks/bench_keypoints.py [--repeats 3] [--tasks a,b] [--json]
 """
@@ -21,11 +22,10 @@ import numpy as np
 
 from demo2robot.evaluation.execution import check_keypoints
 from demo2robot.io.recording import read_recording
-from demo2robot.matching.matcher import MatchConfig, match_inputs
 from demo2robot.perception.demo import process_demo
 from demo2robot.perception.frames import PerceptionConfig
 from demo2robot.perception.scan import process_scan
-from demo2robot.recipes.executor import _choose_target, _prepared, _transfer
+from demo2robot.recipes.executor import _choose_target, _transfer, candidate_maps
 from demo2robot.recipes.schema import load_recipe
 from demo2robot.simulation.tasks import TASKS
 
@@ -41,12 +41,14 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
         t_index = _choose_target(scan, templates[c.object], step.target_object)
         key = (c.object, t_index)
         if key not in maps:
-            src = _prepared(cache, ("template", c.object), templates[c.object], recipe.match)
-            tgt = _prepared(cache, ("target", t_index), scan.objects[t_index], recipe.match)
-            maps[key] = {k: match_inputs(src[k], tgt[k], MatchConfig(features=k, vertices=recipe.match.vertices)) for k in src}
+            maps[key] = candidate_maps(cache, ("template", c.object), templates[c.object], ("target", t_index),
+                                       scan.objects[t_index], recipe.match)
         choice = _transfer(maps[key], templates[c.object], scan.objects[t_index], c, recipe.match.transfer_radius)
+        target = scan.objects[t_index].vertices
         out.append({"step": step.name, "contact": step.contact, "features": choice.features,
-                    "position": scan.objects[t_index].vertices[choice.vertex].tolist()})
+                    "position": target[choice.vertex].tolist(),
+                    # peers in the same run: one map's image of the contact vertex, as before this transfer
+                    "peers": {kind: target[m.source_to_target[c.vertex]].tolist() for kind, m in maps[key].items()}})
     return out
 
 
@@ -54,11 +56,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--repeats", type=int, default=3, help="runs per task: the first as is, the others perturbed")
+    ap.add_argument("--alternatives", default=None, help="override the recipes' match.alternatives (comma list)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
-    rows = []
+    rows, peers = [], {}
     for task in args.tasks.split(","):
         recipe = load_recipe(ROOT / "recipes" / f"{task}.yaml")
+        if args.alternatives is not None:
+            recipe.match.alternatives = [a for a in args.alternatives.split(",") if a]
         demo = process_demo(read_recording(recipe.path(recipe.demo)), PerceptionConfig())
         scan = process_scan(read_recording(recipe.path(recipe.target)), PerceptionConfig())
         rng = np.random.default_rng(0)
@@ -67,6 +72,9 @@ def main() -> None:
             kps = transfers(recipe, demo, scan, rng, 0.0 if r == 0 else 1e-12)
             for kp, check in zip(kps, check_keypoints(task, recipe.path(recipe.target), kps)):
                 per_step.setdefault(kp["step"], []).append((check.hit, check.found_group, kp["features"]))
+            for kind in kps[0]["peers"]:
+                peer = [{**kp, "position": kp["peers"][kind]} for kp in kps]
+                peers.setdefault(kind, []).extend(c.hit for c in check_keypoints(task, recipe.path(recipe.target), peer))
         for step, runs in per_step.items():
             rows.append({"task": task, "step": step, "hits": sum(h for h, _, _ in runs), "runs": len(runs),
                          "first_hit": bool(runs[0][0]), "found": [g for _, g, _ in runs], "features": [f for _, _, f in runs]})
@@ -76,11 +84,16 @@ def main() -> None:
                       flush=True)
     hits, runs = sum(r["hits"] for r in rows), sum(r["runs"] for r in rows)
     first = sum(r["first_hit"] for r in rows)
+    peer_rates = {k: sum(v) / len(v) for k, v in peers.items()}
     if args.json:
-        print(json.dumps({"rows": rows, "hit_rate": hits / runs, "first_run_hits": first, "keypoints": len(rows)}, indent=2))
+        print(json.dumps({"rows": rows, "hit_rate": hits / runs, "first_run_hits": first, "keypoints": len(rows),
+                          "single_map_vertex_hit_rate": peer_rates}, indent=2))
     else:
         print(f"summary: {hits}/{runs} transfers right over {args.repeats} runs ({100 * hits / runs:.0f}%); "
               f"the unperturbed run: {first}/{len(rows)}")
+        for kind, rate in peer_rates.items():
+            print(f"peer, same runs: the {kind} map's image of the contact vertex alone {100 * rate:.0f}% "
+                  f"(this transfer / peer = {hits / runs / max(rate, 1e-9):.2f})")
 
 
 if __name__ == "__main__":

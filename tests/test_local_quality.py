@@ -1,6 +1,7 @@
 """Per-keypoint map quality (local distortion), patch transfer, and one prepared mesh with two feature sets."""
 
 import numpy as np
+import pytest
 import trimesh
 
 from demo2robot.datasets.synthetic.categories import CATEGORIES
@@ -63,3 +64,21 @@ def test_with_features_keeps_the_prepared_mesh_and_basis():
     np.testing.assert_allclose(again.features, first.features)
     colour = with_features(first, mesh, "colour")
     assert colour.used.kind == "colour" and colour.features.shape[0] == first.features.shape[0]
+
+
+def test_candidate_maps_share_the_remesh_and_join_feature_sets():
+    from demo2robot.recipes.executor import _side_by_side, candidate_maps
+    from demo2robot.recipes.schema import MatchOptions
+    a, b = (make_instance(CATEGORIES["mug"], i).color_mesh for i in (0, 1))
+    options = MatchOptions(features="geometric", alternatives=["hks", "geometric+hks"], vertices=600)
+    cache = {}
+    maps = candidate_maps(cache, "a", a, "b", b, options)
+    assert list(maps) == ["geometric", "hks", "geometric+hks"]
+    assert cache["a"]["hks"].prepared is cache["a"]["geometric"].prepared  # one remesh per mesh
+    for m in maps.values():
+        assert m.source_to_target.shape == (a.n_vertices,) and m.target_to_source.shape == (b.n_vertices,)
+    src, tgt = _side_by_side([cache["a"]["geometric"], cache["a"]["hks"]], [cache["b"]["geometric"], cache["b"]["hks"]])
+    d = cache["a"]["geometric"].features.shape[1]
+    for block in (slice(0, d), slice(d, None)):  # each set weighs the same, over both meshes together
+        both = np.concatenate([src.features[:, block], tgt.features[:, block]])
+        assert np.mean((both ** 2).sum(axis=1)) == pytest.approx(1.0)

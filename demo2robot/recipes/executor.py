@@ -9,7 +9,7 @@ Nothing is streamed unless every step of every arm passed its checks.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -117,10 +117,8 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
         key = (contact.object, t_index)
         if key not in maps:
             say(f"matching template {contact.object} to target object {t_index}")
-            src = _prepared(prepared, ("template", contact.object), template, recipe.match)
-            tgt = _prepared(prepared, ("target", t_index), target, recipe.match)
-            maps[key] = {kind: match_inputs(src[kind], tgt[kind], MatchConfig(features=kind, vertices=recipe.match.vertices))
-                         for kind in src}
+            maps[key] = candidate_maps(prepared, ("template", contact.object), template, ("target", t_index), target,
+                                       recipe.match)
             for kind, result in maps[key].items():
                 log.info("matched template %d -> target %d with %s features (%s)", contact.object, t_index, kind,
                          result.features.backbone)
@@ -138,12 +136,41 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
     return Plan(recipe, demo, scan, arms, steps)
 
 
-def _prepared(cache: dict, key: tuple[str, int], mesh: Mesh, options) -> dict[str, MatchInput]:
+def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Mesh, options) -> dict[str, MatchResult]:
+    """One map per candidate feature set (the recipe's `features`, then `alternatives`; "a+b" is the two
+    sets side by side, each scaled to unit mean squared norm over both meshes)."""
+    src, tgt = _prepared(cache, source_key, source, options), _prepared(cache, target_key, target, options)
+    config = MatchConfig(features=options.features, vertices=options.vertices)
+    out = {}
+    for kind in _kinds(options):
+        parts = kind.split("+")
+        a, b = (_side_by_side([src[p] for p in parts], [tgt[p] for p in parts]) if len(parts) > 1
+                else (src[kind], tgt[kind]))
+        out[kind] = match_inputs(a, b, config)
+    return out
+
+
+def _kinds(options) -> list[str]:
+    return list(dict.fromkeys([options.features, *options.alternatives]))
+
+
+def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple[MatchInput, MatchInput]:
+    scales = [np.sqrt(np.mean(np.concatenate([(s.features ** 2).sum(1), (t.features ** 2).sum(1)]))) + 1e-12
+              for s, t in zip(sources, targets)]
+
+    def join(items: list[MatchInput]) -> MatchInput:
+        return replace(items[0], features=np.hstack([i.features / c for i, c in zip(items, scales)]))
+
+    return join(sources), join(targets)
+
+
+def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:
     """The mesh remeshed and its basis computed once, with each candidate feature set on top."""
     if key not in cache:
         first = prepare_input(mesh, MatchConfig(features=options.features, vertices=options.vertices))
-        kinds = [options.features] + [k for k in options.alternatives if k != options.features]
-        cache[key] = {options.features: first, **{k: with_features(first, mesh, k) for k in kinds[1:]}}
+        parts = dict.fromkeys(p for kind in _kinds(options) for p in kind.split("+"))
+        cache[key] = {options.features: first,
+                      **{k: with_features(first, mesh, k) for k in parts if k != options.features}}
     return cache[key]
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from demo2robot.errors import InputError
 
@@ -46,6 +46,16 @@ class MatchOptions(BaseModel):
     # symmetric shapes (a pen's grip onto its back end) that intrinsic HKS/WKS features get right
     alternatives: list[str] = Field(default_factory=lambda: ["geometric"])
     transfer_radius: float = Field(0.01, ge=0, description="m: a keypoint moves as the medoid of this patch's image")
+
+    @field_validator("features", "alternatives")
+    @classmethod
+    def _known(cls, value):
+        from demo2robot.features.config import FEATURE_KINDS
+        for kind in [value] if isinstance(value, str) else value:
+            unknown = [p for p in kind.split("+") if p not in FEATURE_KINDS]
+            if unknown:
+                raise ValueError(f"unknown feature kind {unknown[0]!r} (known: {', '.join(FEATURE_KINDS)}; 'a+b' joins two)")
+        return value
 
 
 class Recipe(BaseModel):
