@@ -25,7 +25,7 @@ from demo2robot.io.recording import read_recording
 from demo2robot.perception.demo import process_demo
 from demo2robot.perception.frames import PerceptionConfig
 from demo2robot.perception.scan import process_scan
-from demo2robot.recipes.executor import _choose_target, _transfer, candidate_maps
+from demo2robot.recipes.executor import candidate_maps, choose_target, transfer_contact
 from demo2robot.recipes.schema import load_recipe
 from demo2robot.simulation.tasks import TASKS
 
@@ -38,12 +38,12 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
     templates = [replace(t, vertices=t.vertices + jitter * rng.standard_normal(t.vertices.shape)) for t in demo.templates]
     for step in recipe.steps:
         c = demo.contacts[step.contact]
-        t_index = _choose_target(scan, templates[c.object], step.target_object)
+        t_index = choose_target(scan, templates[c.object], step.target_object)
         key = (c.object, t_index)
         if key not in maps:
             maps[key] = candidate_maps(cache, ("template", c.object), templates[c.object], ("target", t_index),
                                        scan.objects[t_index], recipe.match)
-        choice = _transfer(maps[key], templates[c.object], scan.objects[t_index], c, recipe.match.transfer_radius)
+        choice = transfer_contact(maps[key], templates[c.object], scan.objects[t_index], c, recipe.match.transfer_radius)
         target = scan.objects[t_index].vertices
         out.append({"step": step.name, "contact": step.contact, "features": choice.features,
                     "position": target[choice.vertex].tolist(),

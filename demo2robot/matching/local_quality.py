@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from demo2robot.geometry.geodesic import geodesic_from
+from demo2robot.geometry.geodesic import heat_solver
 
 
 def local_distortion(source_vertices: np.ndarray, source_faces: np.ndarray, target_vertices: np.ndarray,
@@ -33,9 +33,10 @@ def local_distortion(source_vertices: np.ndarray, source_faces: np.ndarray, targ
 def _both_ways(vertices: np.ndarray, faces: np.ndarray, a: int, b: np.ndarray) -> np.ndarray:
     """Geodesic distances a -> b[j], averaged with b[j] -> a: the heat method is not symmetric, and its
     one-way error is of the size of the differences between candidate maps."""
-    from_a = geodesic_from(vertices, faces, [a])[0][b]
+    solver = heat_solver(vertices, faces)  # one factorisation for both directions
+    from_a = solver.compute_distance(int(a))[b]
     unique, where = np.unique(b, return_inverse=True)
-    to_a = geodesic_from(vertices, faces, unique)[:, a][where]
+    to_a = np.array([solver.compute_distance(int(u))[a] for u in unique])[where]
     return 0.5 * (from_a + to_a)
 
 

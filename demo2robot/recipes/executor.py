@@ -68,7 +68,7 @@ class Plan:
         return max(s.start + s.trajectory.duration for s in self.steps)
 
 
-def _choose_target(scan: Scan, template: Mesh, index) -> int:
+def choose_target(scan: Scan, template: Mesh, index) -> int:
     if index != "auto":
         if index >= len(scan.objects):
             raise PlanRejected(f"target_object {index}: the scan found only {len(scan.objects)} objects")
@@ -112,7 +112,7 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
             raise PlanRejected(f"step {step.name!r}: contact {step.contact}, but the demo has {len(demo.contacts)}")
         contact = demo.contacts[step.contact]
         template = demo.templates[contact.object]
-        t_index = _choose_target(scan, template, step.target_object)
+        t_index = choose_target(scan, template, step.target_object)
         target = scan.objects[t_index]
         key = (contact.object, t_index)
         if key not in maps:
@@ -122,7 +122,7 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
             for kind, result in maps[key].items():
                 log.info("matched template %d -> target %d with %s features (%s)", contact.object, t_index, kind,
                          result.features.backbone)
-        choice = _transfer(maps[key], template, target, contact, recipe.match.transfer_radius)
+        choice = transfer_contact(maps[key], template, target, contact, recipe.match.transfer_radius)
         log.info("step %s: keypoint moved with the %s map (local distortion %s)", step.name, choice.features,
                  ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items()))
         keypoint = target.vertices[choice.vertex]
@@ -174,7 +174,7 @@ def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:
     return cache[key]
 
 
-def _transfer(maps: dict[str, MatchResult], template: Mesh, target: Mesh, contact, radius: float) -> KeypointTransfer:
+def transfer_contact(maps: dict[str, MatchResult], template: Mesh, target: Mesh, contact, radius: float) -> KeypointTransfer:
     """The contact through the candidate map that is least distorted around it, as a patch."""
     distortion = {}
     for kind, r in maps.items():
