@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 # Bump when the meaning of a cached entry changes, so old entries are never read back.
-CACHE_VERSION = "1"
+CACHE_VERSION = "2"
 
 
 def cache_dir() -> Path | None:

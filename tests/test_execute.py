@@ -139,3 +139,31 @@ def test_unreachable_waypoint_refuses_the_plan(tmp_path):
     proc = run_cli("execute", far, "--dry-run", "--log", log)
     assert_one_line_error(proc, "plan refused", "pick_heel")
     assert not log.exists()
+
+
+def test_a_poke_tries_other_rolls_about_the_tool_axis(monkeypatch):
+    """A poke fixes only the tip and the approach axis: when one roll needs an IK branch change on the
+    approach (a CI run refused the pen recipe so), the next roll is planned instead."""
+    from types import SimpleNamespace
+
+    from demo2robot.recipes import executor
+    from demo2robot.robot.safety import PlanRejected
+    tried = []
+
+    def motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via=None):
+        tried.append(T_goal)
+        if len(tried) == 1:
+            raise PlanRejected("plan refused: arm ur5, step 'poke': approach needs a 180 deg joint jump")
+        return SimpleNamespace(trajectory=None)
+
+    monkeypatch.setattr(executor, "_motion", motion)
+    monkeypatch.setattr(executor, "check_trajectory", lambda *a, **k: None)
+    step = load_recipe(ROOT / "recipes" / "point_object_parts_with_pen.yaml").steps[1]
+    assert step.action == "poke"
+    setup = SimpleNamespace(robot=None, limits=None, T_world_base=None, T_flange_tcp=None)
+    executor._plan_step(step, setup, None, None, np.array([0.4, 0.0, 0.1]), None, None, 0, 0.0)
+    assert len(tried) == 2
+    first, second = tried
+    np.testing.assert_allclose(first[:3, 2], second[:3, 2])  # same approach axis
+    np.testing.assert_allclose(first[:3, 3], second[:3, 3])  # same tip position
+    assert abs(first[:3, 0] @ second[:3, 0]) < 0.5  # turned about it

@@ -156,3 +156,27 @@ def test_rgbd_odometry_tracks_the_orbit_and_kiss_icp_is_configured_for_tabletop_
     # kiss-icp on the first frames (it needs small steps: 18 degrees per frame is beyond it, see RESULTS.md)
     kiss, _ = camera_poses(rec, analysis, replace(cfg, odometry=OdometryConfig(method="kiss-icp")))
     assert len(kiss) == len(rec.frames) and np.allclose(kiss[0], np.eye(4))
+
+
+_PLANE_SNIPPET = """
+import sys
+import numpy as np
+from demo2robot.io.recording import read_recording
+from demo2robot.perception.segmentation import fit_table_plane
+rec = read_recording(sys.argv[1])
+planes = [fit_table_plane(f.depth, rec.intrinsics) for f in rec.frames[:8]]
+print(np.array([np.r_[p.normal, p.d] for p in planes]).tobytes().hex())
+"""
+
+
+def test_table_plane_is_identical_in_every_process():
+    """open3d's multithreaded RANSAC picked other inliers from run to run, which changed the fused
+    meshes and the matches downstream (a CI run planned differently from the same recordings)."""
+    import subprocess
+    import sys
+    rec = RECORDINGS / "point_object_parts_with_pen_target.mcap"
+    outs = {subprocess.run([sys.executable, "-c", _PLANE_SNIPPET, str(rec)], capture_output=True, text=True,
+                           check=True).stdout for _ in range(3)}
+    assert len(outs) == 1
+    planes = np.frombuffer(bytes.fromhex(outs.pop().strip())).reshape(-1, 4)
+    assert np.all(planes[:, 3] > 0) and np.allclose(np.linalg.norm(planes[:, :3], axis=1), 1)

@@ -85,3 +85,12 @@ def test_operators_are_cached_by_content(unit_sphere, tmp_path, monkeypatch):
     assert cache.cache_dir() is None
     spectral_basis(v * 1.02, f, k=8)
     assert len(list((tmp_path / "spectral").glob("*.npz"))) == 2
+
+
+def test_eigenbasis_is_reproducible_call_to_call(unit_sphere):
+    """ARPACK's default start vector is random: a cache miss must not give a different basis."""
+    from demo2robot.geometry.spectral import eigenbasis
+    v, f = unit_sphere
+    L, mass = laplacian(v, f, "cotangent")
+    a, b = eigenbasis(L, mass, 20), eigenbasis(L, mass, 20)
+    assert np.array_equal(a.evecs, b.evecs) and np.array_equal(a.evals, b.evals)

@@ -93,7 +93,9 @@ def eigenbasis(stiffness: sp.spmatrix, mass: np.ndarray, k: int) -> SpectralBasi
     n = stiffness.shape[0]
     k = min(k, n - 1)
     M = sp.diags(mass)
-    evals, evecs = sla.eigsh(stiffness, k=k, M=M, sigma=EIG_SHIFT, which="LM")
+    # a fixed start vector: ARPACK's default is random, so a cache miss gave a (slightly) different basis
+    v0 = np.random.default_rng(0).standard_normal(n)
+    evals, evecs = sla.eigsh(stiffness, k=k, M=M, sigma=EIG_SHIFT, which="LM", v0=v0)
     order = np.argsort(evals)
     evals, evecs = np.maximum(evals[order], 0.0), evecs[:, order]
     # Fix each eigenvector's sign so that results are reproducible (largest |entry| positive).

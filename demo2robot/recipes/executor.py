@@ -32,6 +32,7 @@ log = logging.getLogger("demo2robot")
 APPROACH_SAMPLES = 6  # IK points along each straight Cartesian segment
 GRIPPER_SECONDS = 0.5  # a gripper action holds the arm still this long
 PREGRASP_CLEARANCE = 0.04  # m above the table top for the pre-grasp pose
+POKE_ROLLS_DEG = (0.0, 90.0, -90.0, 180.0, 45.0, -45.0, 135.0, -135.0)  # tried in this order
 
 
 @dataclass(frozen=True)
@@ -85,13 +86,17 @@ def _pose_from_approach(point: np.ndarray, approach: np.ndarray) -> np.ndarray:
     return make_T(np.column_stack([x, np.cross(z, x), z]), point)
 
 
-def _moved(T: np.ndarray, move) -> np.ndarray:
+def _rolled(T: np.ndarray, deg: float) -> np.ndarray:
     from scipy.spatial.transform import Rotation
     out = T.copy()
+    out[:3, :3] = T[:3, :3] @ Rotation.from_euler("z", deg, degrees=True).as_matrix()
+    return out
+
+
+def _moved(T: np.ndarray, move) -> np.ndarray:
+    out = _rolled(T, move.rotate_deg) if move.rotate_deg else T.copy()
     offset = np.asarray(move.offset, float)
     out[:3, 3] = T[:3, 3] + (T[:3, :3] @ offset if move.frame == "grasp" else offset)
-    if move.rotate_deg:
-        out[:3, :3] = T[:3, :3] @ Rotation.from_euler("z", move.rotate_deg, degrees=True).as_matrix()
     return out
 
 
@@ -210,7 +215,9 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
         candidates = [(g.pose, g) for g in grasps]
     else:  # poke: the held tool's tip at the keypoint, coming along the approach
         a = approach / np.linalg.norm(approach)
-        candidates = [(_pose_from_approach(keypoint - a * step.tool_length, a), None)]
+        T = _pose_from_approach(keypoint - a * step.tool_length, a)
+        # the roll about the tool axis is free: another roll may keep the approach on one IK branch
+        candidates = [(_rolled(T, deg), None) for deg in POKE_ROLLS_DEG]
     reasons = []
     for T_goal, grasp in candidates:
         for via in (None, "lift", "home"):  # a joint move that sweeps through a collision gets a detour
