@@ -92,10 +92,10 @@ def test_dry_run_slow(task, tmp_path_factory):
 
 
 def test_transferred_keypoints_land_in_the_right_semantic_group(tmp_path_factory):
-    """The issue's goal: 90% of keypoints. Over all six recipes (benchmarks/RESULTS.md) 8 of 10 as
-    shipped, 25 of 30 over perturbed repeats: the flower and the shoe flip, the ornament's loop is
-    always taken on the cap. The recipes run by default (peel: 2, pen: 3) were right in every repeat,
-    so they are held to the goal here; the slow ones, at the level they reach, in the next test."""
+    """The issue's goal: 90% of keypoints. Over all six recipes (benchmarks/RESULTS.md) 9 of 10 as
+    shipped, 27 of 30 over perturbed repeats: only the ornament's loop is taken on the cap (its
+    contact is estimated 1 mm from the cap's surface). The recipes run by default (peel: 2, pen: 3)
+    were right in every repeat, so they are held to the goal here; all ten in the next test."""
     hits = []
     for task in FAST:
         hits += semantic_hits(task, dry_run(task, tmp_path_factory.mktemp(task)))
@@ -103,14 +103,12 @@ def test_transferred_keypoints_land_in_the_right_semantic_group(tmp_path_factory
 
 
 @pytest.mark.slow
-def test_all_recipes_keypoints_at_the_measured_level(tmp_path_factory):
-    """All ten keypoints: 8 of 10 as shipped (below the issue's 90 %); fails if that drops."""
+def test_all_recipes_keypoints_at_the_goal(tmp_path_factory):
+    """All ten keypoints: 9 of 10 as shipped, the issue's 90 %."""
     hits = []
     for task in FAST + SLOW:
         hits += semantic_hits(task, dry_run(task, tmp_path_factory.mktemp(task)))
-    assert sum(hits) >= 8, hits
-
-
+    assert sum(hits) >= 9, hits
 
 
 def _recipe(tmp_path: Path, edit) -> Path:

@@ -67,7 +67,7 @@ def test_with_features_keeps_the_prepared_mesh_and_basis():
 
 
 def test_candidate_maps_share_the_remesh_and_join_feature_sets():
-    from demo2robot.recipes.executor import _side_by_side, candidate_maps
+    from demo2robot.matching.contact_transfer import _side_by_side, candidate_maps
     from demo2robot.recipes.schema import MatchOptions
     a, b = (make_instance(CATEGORIES["mug"], i).color_mesh for i in (0, 1))
     options = MatchOptions(features="geometric", alternatives=["hks", "geometric+hks"], vertices=600)
@@ -76,9 +76,58 @@ def test_candidate_maps_share_the_remesh_and_join_feature_sets():
     assert list(maps) == ["geometric", "hks", "geometric+hks"]
     assert cache["a"]["hks"].prepared is cache["a"]["geometric"].prepared  # one remesh per mesh
     for m in maps.values():
-        assert m.source_to_target.shape == (a.n_vertices,) and m.target_to_source.shape == (b.n_vertices,)
+        assert m.result.source_to_target.shape == (a.n_vertices,) and m.result.target_to_source.shape == (b.n_vertices,)
+        # the vote: one map per ZoomOut size, the matcher's own size being the main map itself
+        assert len(m.ensemble) == len(options.zoomout_sizes) and any(e is m.result for e in m.ensemble)
+        assert not np.array_equal(m.ensemble[0].C, m.ensemble[-1].C)
     src, tgt = _side_by_side([cache["a"]["geometric"], cache["a"]["hks"]], [cache["b"]["geometric"], cache["b"]["hks"]])
     d = cache["a"]["geometric"].features.shape[1]
     for block in (slice(0, d), slice(d, None)):  # each set weighs the same, over both meshes together
         both = np.concatenate([src.features[:, block], tgt.features[:, block]])
         assert np.mean((both ** 2).sum(axis=1)) == pytest.approx(1.0)
+
+
+def test_a_mirrored_map_is_undistorted_but_disagrees_and_is_not_chosen():
+    """The shoe's failure: a map onto the mirror image keeps every distance (HKS/WKS cannot tell a shape
+    from its twin) but agrees with the right map nowhere, so it must not take a keypoint over."""
+    from scipy.spatial import cKDTree
+
+    from demo2robot.matching.local_quality import choose_map, map_agreement
+    v, f = _bar()
+    v = v.copy()
+    v[:, 1] -= 0.3 * np.exp(-((v[:, 0] - 1.0) ** 2) / 0.1) * (v[:, 1] > 0)  # the plain, symmetric box
+    identity = np.arange(len(v))
+    mirror = cKDTree(v).query(v * [-1, 1, 1])[1]  # x -> -x: an isometry of the box
+    end = int(np.argmax(v[:, 0]))
+    d_right, d_mirror = local_distortion(v, f, v, f, identity, end), local_distortion(v, f, v, f, mirror, end)
+    assert d_right < 1e-9 and d_mirror < 0.02  # the heat method on a not quite symmetric triangulation
+    agree = map_agreement(v, identity, mirror)
+    assert map_agreement(v, identity, identity) == 1.0 and agree < 0.5
+    # the mirror would win on distortion alone (a hair lower); the agreement gate keeps the primary
+    distortion = {"auto": d_right + 0.01, "geometric": d_mirror}
+    assert choose_map(distortion) == "geometric"
+    assert choose_map(distortion, 1.0, {"auto": 1.0, "geometric": agree}, 0.5) == "auto"
+    # a much less distorted alternative that is the same global solution does take over
+    assert choose_map({"auto": 0.3, "geometric": 0.02}, 0.5, {"auto": 1.0, "geometric": 0.9}, 0.5) == "geometric"
+    assert choose_map({"auto": 0.3, "geometric": 0.2}, 0.5, {"auto": 1.0, "geometric": 0.9}, 0.5) == "auto"
+
+
+def test_consensus_transfer_outvotes_one_bad_map():
+    """Five maps vote for a keypoint's image; one sends it to the far end: the medoid stays."""
+    from types import SimpleNamespace
+
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.matching.contact_transfer import CandidateMap, consensus_transfer
+    v, f = _bar()
+    mesh = Mesh(v, f)
+    identity = np.arange(len(v))
+    k = int(np.argmin(np.linalg.norm(v - [1.2, 0.0, 0.5], axis=1)))
+    far = int(np.argmin(v[:, 0]))
+    good = SimpleNamespace(target_to_source=identity, source_to_target=identity)
+    # nothing pulls back near k, and k itself goes to the -x end
+    wrong = SimpleNamespace(target_to_source=np.full(len(v), far), source_to_target=np.full(len(v), far))
+    contact = SimpleNamespace(position=v[k], vertex=k)
+    votes = CandidateMap(good, [good, good, wrong, good, good])
+    assert np.linalg.norm(v[consensus_transfer(votes, mesh, mesh, contact, 0.2)] - v[k]) < 0.2
+    alone = CandidateMap(wrong, [])
+    assert np.linalg.norm(v[consensus_transfer(alone, mesh, mesh, contact, 0.2)] - v[k]) > 1.0

@@ -235,3 +235,28 @@ def test_chain_drives_through_the_points_of_a_line():
     # a dwell point is never passed at speed
     held = chain("ur5", line, [0] * 6, ["l"], lim, 125.0, dwell={3: 0.2}, through=set(range(1, 6)))
     assert len(np.flatnonzero(np.all(np.abs(held.q - line[3]) < 1e-12, axis=1))) >= 0.2 * 125 - 1
+
+
+def test_arm_clearance_refuses_a_sweep_into_the_resting_arm():
+    """Steps run one after the other: the moving arm's links and gripper must keep 1 cm from the
+    arms that stand still. The A1 is put where the UR5's pan sweeps its gripper through."""
+    from dataclasses import replace
+
+    from demo2robot.robot.clearance import arm_shapes, check_arm_clearance
+    from demo2robot.robot.planner import arm_setup
+    cal = load_calibration(CALIB)
+    ur5, a1 = arm_setup("ur5", cal), arm_setup("a1", cal)
+    home = np.array(ur5.cal.home)
+    names = [n for n, _, _ in arm_shapes(ur5, home)]
+    assert "ur5 gripper" in names and len(names) > 3
+    traj = chain("ur5", [home, home + [1.0, 0, 0, 0, 0, 0]], [0], ["pan"], ur5.limits, 125.0)
+    q_a1 = np.array(a1.cal.home)
+    check_arm_clearance(traj, ur5, [(a1, q_a1)])  # as calibrated: far apart
+    # the A1's base where the UR5's tool passes halfway through the pan
+    mid = ur5.tcp_in_world(traj.q[len(traj.q) // 2])
+    T_base = a1.T_world_base.copy()
+    T_base[:2, 3] = mid[:2, 3]
+    T_base[2, 3] = mid[2, 3] - 0.1
+    in_the_way = replace(a1, T_world_base=T_base)
+    with pytest.raises(PlanRejected, match=r"step 'pan'.*comes within 10 mm of arm a1"):
+        check_arm_clearance(traj, ur5, [(in_the_way, q_a1)])

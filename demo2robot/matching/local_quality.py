@@ -4,8 +4,12 @@ A map may be right on most of a shape and wrong around the one point a robot nee
 lands on its back end). Two measures, both unsupervised:
 
 - local distortion: geodesic distances between the keypoint and sample points, against the
-  distances between their images. A map that keeps them is locally near-isometric there; the map with the lower
-  value is used for that keypoint when several candidate maps (feature sets) are at hand;
+  distances between their images. A map that keeps them is locally near-isometric there. With several
+  candidate maps (feature sets) at hand, an alternative replaces the primary map for a keypoint only
+  where it is less distorted and agrees with the primary map on most of the shape (`choose_map`,
+  `map_agreement`): near-isometry is not semantics, and intrinsic HKS/WKS features cannot tell a
+  shape from its symmetric twin (a shoe's heel from its toe), so such a map is as undistorted as
+  the right one but disagrees with the learned map almost everywhere;
 - patch transfer: the keypoint moves as the medoid of the target vertices whose pull-back lands
   within a radius of it (the preimage of a small patch), not as one vertex's image, which a single
   bad nearest-neighbour assignment would send astray.
@@ -28,6 +32,26 @@ def local_distortion(source_vertices: np.ndarray, source_faces: np.ndarray, targ
     d_source = _both_ways(source_vertices, source_faces, keypoint, idx)
     d_target = _both_ways(target_vertices, target_faces, int(source_to_target[keypoint]), source_to_target[idx])
     return float(np.abs(d_source - d_target).mean() / max(d_source.mean(), 1e-12))
+
+
+def map_agreement(target_vertices: np.ndarray, primary: np.ndarray, other: np.ndarray, tolerance: float = 0.2) -> float:
+    """Fraction of source vertices whose images under two source -> target maps lie within `tolerance`
+    times the target's size of each other. Low: the maps are different global solutions (one of them
+    a symmetric twin of the other), not the same one with local errors."""
+    size = float(np.ptp(target_vertices, axis=0).max())
+    d = np.linalg.norm(target_vertices[primary] - target_vertices[other], axis=1)
+    return float(np.mean(d < tolerance * size))
+
+
+def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreement: dict[str, float] | None = None,
+               min_agreement: float = 0.0) -> str:
+    """The first (primary) key of `distortion`, unless another one, agreeing with the primary on at least
+    `min_agreement` of the shape, has a value below switch_ratio times the primary's (the lowest such).
+    switch_ratio 1: the least distorted map outright; 0: never switch."""
+    primary = next(iter(distortion))
+    allowed = [k for k in distortion if k == primary or agreement is None or agreement[k] >= min_agreement]
+    best = min(allowed, key=distortion.get)
+    return best if distortion[best] < switch_ratio * distortion[primary] else primary
 
 
 def _both_ways(vertices: np.ndarray, faces: np.ndarray, a: int, b: np.ndarray) -> np.ndarray:

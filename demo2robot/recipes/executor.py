@@ -9,7 +9,7 @@ Nothing is streamed unless every step of every arm passed its checks.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,13 +17,13 @@ from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import make_T
 from demo2robot.grasping.antipodal import Grasp, GraspConfig, sample_grasps
 from demo2robot.io.recording import read_recording
-from demo2robot.matching.local_quality import local_distortion, patch_transfer
-from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs, prepare_input, with_features
+from demo2robot.matching.contact_transfer import CandidateMap, KeypointTransfer, candidate_maps, transfer_contact
 from demo2robot.perception.demo import Demo, process_demo
 from demo2robot.perception.frames import PerceptionConfig
 from demo2robot.perception.scan import Scan, process_scan
 from demo2robot.recipes.schema import Recipe, Step
 from demo2robot.robot.calibration import Calibration
+from demo2robot.robot.clearance import check_arm_clearance
 from demo2robot.robot.planner import ArmSetup, arm_setup, ik_chain, interpolate, workspace_of
 from demo2robot.robot.safety import PlanRejected, check_trajectory
 from demo2robot.robot.trajectory import JointTrajectory, chain
@@ -33,13 +33,6 @@ APPROACH_SAMPLES = 6  # IK points along each straight Cartesian segment
 GRIPPER_SECONDS = 0.5  # a gripper action holds the arm still this long
 PREGRASP_CLEARANCE = 0.04  # m above the table top for the pre-grasp pose
 POKE_ROLLS_DEG = (0.0, 90.0, -90.0, 180.0, 45.0, -45.0, 135.0, -135.0)  # tried in this order
-
-
-@dataclass(frozen=True)
-class KeypointTransfer:
-    vertex: int  # on the target object's mesh
-    features: str  # the feature set whose map moved it
-    distortion: dict[str, float]  # local distortion of each candidate map at the keypoint
 
 
 @dataclass
@@ -109,8 +102,8 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
     arms = {name: arm_setup(name, cal) for name in sorted({s.arm for s in recipe.steps})}
     workspace = workspace_of(cal)
     state = {name: np.array(a.cal.home) for name, a in arms.items()}
-    prepared: dict[tuple[str, int], dict[str, MatchInput]] = {}
-    maps: dict[tuple[int, int], dict[str, MatchResult]] = {}
+    prepared: dict = {}  # candidate_maps' remeshes, bases and features per mesh
+    maps: dict[tuple[int, int], dict[str, CandidateMap]] = {}
     clock, steps = 0.0, []
     for step in recipe.steps:
         if step.contact >= len(demo.contacts):
@@ -124,16 +117,19 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
             say(f"matching template {contact.object} to target object {t_index}")
             maps[key] = candidate_maps(prepared, ("template", contact.object), template, ("target", t_index), target,
                                        recipe.match)
-            for kind, result in maps[key].items():
+            for kind, candidate in maps[key].items():
                 log.info("matched template %d -> target %d with %s features (%s)", contact.object, t_index, kind,
-                         result.features.backbone)
-        choice = transfer_contact(maps[key], template, target, contact, recipe.match.transfer_radius)
-        log.info("step %s: keypoint moved with the %s map (local distortion %s)", step.name, choice.features,
-                 ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items()))
+                         candidate.result.features.backbone)
+        choice = transfer_contact(maps[key], template, target, contact, recipe.match)
+        log.info("step %s: keypoint moved with the %s map (local distortion %s; agreement with the %s map %s)",
+                 step.name, choice.features, ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items()),
+                 recipe.match.features, ", ".join(f"{k} {v:.2f}" for k, v in choice.agreement.items()))
         keypoint = target.vertices[choice.vertex]
         setup = arms[step.arm]
         say(f"planning {step.name}")
-        sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock)
+        # steps run one after the other: the other arms stand where their last step left them
+        resting = [(arms[name], state[name]) for name in arms if name != step.arm]
+        sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock, resting)
         sp.transfer = choice
         state[step.arm] = sp.trajectory.q[-1].copy()
         clock = sp.start + sp.trajectory.duration + 1.0 / setup.cal.rate_hz  # the next command, one period on
@@ -141,60 +137,8 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
     return Plan(recipe, demo, scan, arms, steps)
 
 
-def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Mesh, options) -> dict[str, MatchResult]:
-    """One map per candidate feature set (the recipe's `features`, then `alternatives`; "a+b" is the two
-    sets side by side, each scaled to unit mean squared norm over both meshes)."""
-    src, tgt = _prepared(cache, source_key, source, options), _prepared(cache, target_key, target, options)
-    config = MatchConfig(features=options.features, vertices=options.vertices)
-    out = {}
-    for kind in _kinds(options):
-        parts = kind.split("+")
-        a, b = (_side_by_side([src[p] for p in parts], [tgt[p] for p in parts]) if len(parts) > 1
-                else (src[kind], tgt[kind]))
-        out[kind] = match_inputs(a, b, config)
-    return out
-
-
-def _kinds(options) -> list[str]:
-    return list(dict.fromkeys([options.features, *options.alternatives]))
-
-
-def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple[MatchInput, MatchInput]:
-    scales = [np.sqrt(np.mean(np.concatenate([(s.features ** 2).sum(1), (t.features ** 2).sum(1)]))) + 1e-12
-              for s, t in zip(sources, targets)]
-
-    def join(items: list[MatchInput]) -> MatchInput:
-        return replace(items[0], features=np.hstack([i.features / c for i, c in zip(items, scales)]))
-
-    return join(sources), join(targets)
-
-
-def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:
-    """The mesh remeshed and its basis computed once, with each candidate feature set on top."""
-    if key not in cache:
-        first = prepare_input(mesh, MatchConfig(features=options.features, vertices=options.vertices))
-        parts = dict.fromkeys(p for kind in _kinds(options) for p in kind.split("+"))
-        cache[key] = {options.features: first,
-                      **{k: with_features(first, mesh, k) for k in parts if k != options.features}}
-    return cache[key]
-
-
-def transfer_contact(maps: dict[str, MatchResult], template: Mesh, target: Mesh, contact, radius: float) -> KeypointTransfer:
-    """The contact through the candidate map that is least distorted around it, as a patch."""
-    distortion = {}
-    for kind, r in maps.items():
-        distortion[kind] = local_distortion(r.source.mesh.vertices, r.source.mesh.faces, r.target.mesh.vertices,
-                                            r.target.mesh.faces, r.remeshed_source_to_target,
-                                            int(r.source.from_input[contact.vertex]))
-    kind = min(distortion, key=distortion.get)
-    r = maps[kind]
-    vertex = patch_transfer(template.vertices, target.vertices, r.target_to_source, r.source_to_target,
-                            contact.position, contact.vertex, radius)
-    return KeypointTransfer(vertex, kind, distortion)
-
-
 def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoint: np.ndarray, cal: Calibration,
-               workspace, t_index: int, start: float) -> StepPlan:
+               workspace, t_index: int, start: float, resting: list | None = None) -> StepPlan:
     """The first grasp (best ranked) whose whole motion passes every check; each rejected grasp's
     reason is kept, and the first one is reported if none passes."""
     approach = np.asarray(step.approach if step.approach is not None else [0.0, 0.0, -1.0], float)
@@ -225,10 +169,11 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
                 sp = _motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via)
                 check_trajectory(sp.trajectory, setup.robot, setup.limits, setup.T_world_base, workspace,
                                  setup.T_flange_tcp)
+                check_arm_clearance(sp.trajectory, setup, resting or [])
                 return sp
             except PlanRejected as exc:
                 reasons.append(str(exc))
-                if "collision" not in str(exc):
+                if "collision" not in str(exc) and "comes within" not in str(exc):
                     break
     raise PlanRejected(reasons[0] + (f" (and {len(reasons) - 1} other grasps failed)" if len(reasons) > 1 else ""))
 

@@ -5,7 +5,7 @@ Unknown keys are errors; paths are relative to the recipe file."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
@@ -46,6 +46,17 @@ class MatchOptions(BaseModel):
     # symmetric shapes (a pen's grip onto its back end) that intrinsic HKS/WKS features get right
     alternatives: list[str] = Field(default_factory=lambda: ["geometric"])
     transfer_radius: float = Field(0.01, ge=0, description="m: a keypoint moves as the medoid of this patch's image")
+    switch_ratio: float = Field(1.0, ge=0, description="an alternative map takes a keypoint when its local "
+                                "distortion is below this times the primary map's (1: the least distorted)")
+    # and only if it is the same global solution: HKS/WKS cannot break a shape's symmetries, and a
+    # flipped map (a shoe's heel sent to its toe) is as undistorted as the right one
+    # a single ZoomOut size's map flips some keypoints between neighbouring parts under 1e-12 m input
+    # changes; the medoid of the transfers at several sizes does not (benchmarks/bench_keypoints.py)
+    zoomout_sizes: list[Annotated[int, Field(ge=2, le=100)]] = Field(
+        default_factory=lambda: [30, 40, 50, 65, 80],
+        description="ZoomOut sizes whose keypoint transfers vote (their medoid); [] = the single map")
+    min_agreement: float = Field(0.5, ge=0, le=1, description="fraction of the template an alternative's images "
+                                 "must share with the primary map's (within 20 % of the target's size)")
 
     @field_validator("features", "alternatives")
     @classmethod

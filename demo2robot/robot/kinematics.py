@@ -146,6 +146,15 @@ class RobotModel:
                 return self._pair_names[k]
         return None
 
+    def link_geometries(self, q: np.ndarray, T_world_base: np.ndarray) -> list[tuple[str, object, np.ndarray]]:
+        """(name, coal geometry, T_world_geometry) of every link's collision shape (not the table)."""
+        pin = self.pin
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, float))
+        pin.updateGeometryPlacements(self.model, self.data, self.geom, self.geom_data)
+        T_world_root = T_world_base @ np.linalg.inv(self._base_pose())  # URDF root -> world
+        return [(g.name, g.geometry, T_world_root @ self.geom_data.oMg[i].homogeneous)
+                for i, g in enumerate(self.geom.geometryObjects) if i not in self._table_ids]
+
     def within_limits(self, q: np.ndarray, margin: float = 0.0) -> bool:
         return bool(np.all(q >= self.lower + margin) and np.all(q <= self.upper - margin))
 

@@ -1,0 +1,101 @@
+"""A demo contact from its template to the target: several candidate maps, one choice per keypoint.
+
+Each pair is matched with the recipe's features and with its alternatives on one remesh and basis
+(`candidate_maps`). Per keypoint, the primary map is kept unless an alternative that is the same
+global solution is less distorted around the keypoint (local_quality.choose_map). The chosen feature
+set moves the keypoint as the medoid of its patch transfers at several ZoomOut sizes: one size's map
+flips a keypoint between neighbouring parts under 1e-12 m changes of the input (a flower's stem
+contact onto its leaf), the vote over sizes does not.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from demo2robot.geometry.mesh import Mesh
+from demo2robot.matching.local_quality import choose_map, local_distortion, map_agreement, medoid, patch_transfer
+from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs, prepare_input, with_features
+
+
+@dataclass(frozen=True)
+class CandidateMap:
+    result: MatchResult  # at the matcher's ZoomOut size: distortion and agreement are measured on it
+    ensemble: list[MatchResult]  # one per ZoomOut size that votes for the keypoint's position (may be empty)
+
+
+@dataclass(frozen=True)
+class KeypointTransfer:
+    vertex: int  # on the target object's mesh
+    features: str  # the feature set whose maps moved it
+    distortion: dict[str, float]  # local distortion of each candidate map at the keypoint
+    agreement: dict[str, float]  # each candidate's agreement with the primary map (map_agreement)
+
+
+def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Mesh, options) -> dict[str, CandidateMap]:
+    """One candidate per feature set (the recipe's `features`, then `alternatives`; "a+b" is the two
+    sets side by side, each scaled to unit mean squared norm over both meshes). `cache` keeps each
+    mesh's remesh, basis and features across pairs and calls; `options` is a recipe's MatchOptions."""
+    src, tgt = _prepared(cache, source_key, source, options), _prepared(cache, target_key, target, options)
+    config = MatchConfig(features=options.features, vertices=options.vertices)
+    out = {}
+    for kind in _kinds(options):
+        parts = kind.split("+")
+        a, b = (_side_by_side([src[p] for p in parts], [tgt[p] for p in parts]) if len(parts) > 1
+                else (src[kind], tgt[kind]))
+        main = match_inputs(a, b, config)
+        # the fmap fit is repeated per size (~0.1 s at 2000 vertices); the remesh and features are shared
+        ensemble = [main if size == config.zoomout else match_inputs(a, b, config.model_copy(update={"zoomout": size}))
+                    for size in options.zoomout_sizes]
+        out[kind] = CandidateMap(main, ensemble)
+    return out
+
+
+def transfer_contact(maps: dict[str, CandidateMap], template: Mesh, target: Mesh, contact, options) -> KeypointTransfer:
+    """The contact (perception.demo.Contact) through the first (primary) feature set, or an alternative
+    that agrees with it on most of the shape and is less distorted around the contact (`choose_map`)."""
+    distortion, agreement = {}, {}
+    primary = next(iter(maps.values())).result
+    for kind, candidate in maps.items():
+        r = candidate.result
+        distortion[kind] = local_distortion(r.source.mesh.vertices, r.source.mesh.faces, r.target.mesh.vertices,
+                                            r.target.mesh.faces, r.remeshed_source_to_target,
+                                            int(r.source.from_input[contact.vertex]))
+        agreement[kind] = map_agreement(r.target.mesh.vertices, primary.remeshed_source_to_target,
+                                        r.remeshed_source_to_target)
+    kind = choose_map(distortion, options.switch_ratio, agreement, options.min_agreement)
+    return KeypointTransfer(consensus_transfer(maps[kind], template, target, contact, options.transfer_radius),
+                            kind, distortion, agreement)
+
+
+def consensus_transfer(candidate: CandidateMap, template: Mesh, target: Mesh, contact, radius: float) -> int:
+    """Target vertex: the medoid of the patch transfers of every map in the ensemble (the main map's
+    alone when there is none)."""
+    votes = [patch_transfer(template.vertices, target.vertices, r.target_to_source, r.source_to_target,
+                            contact.position, contact.vertex, radius) for r in candidate.ensemble or [candidate.result]]
+    return int(votes[medoid(target.vertices[votes])])
+
+
+def _kinds(options) -> list[str]:
+    return list(dict.fromkeys([options.features, *options.alternatives]))
+
+
+def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple[MatchInput, MatchInput]:
+    scales = [np.sqrt(np.mean(np.concatenate([(s.features ** 2).sum(1), (t.features ** 2).sum(1)]))) + 1e-12
+              for s, t in zip(sources, targets)]
+
+    def join(items: list[MatchInput]) -> MatchInput:
+        return replace(items[0], features=np.hstack([i.features / c for i, c in zip(items, scales)]))
+
+    return join(sources), join(targets)
+
+
+def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:
+    """The mesh remeshed and its basis computed once, with each candidate feature set on top."""
+    if key not in cache:
+        first = prepare_input(mesh, MatchConfig(features=options.features, vertices=options.vertices))
+        parts = dict.fromkeys(p for kind in _kinds(options) for p in kind.split("+"))
+        cache[key] = {options.features: first,
+                      **{k: with_features(first, mesh, k) for k in parts if k != options.features}}
+    return cache[key]
