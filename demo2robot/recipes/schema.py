@@ -49,14 +49,15 @@ class MatchOptions(BaseModel):
     switch_ratio: float = Field(1.0, ge=0, description="an alternative map takes a keypoint when its local "
                                 "distortion is below this times the primary map's (1: the least distorted)")
     # and only if it is the same global solution: HKS/WKS cannot break a shape's symmetries, and a
-    # flipped map (a shoe's heel sent to its toe) is as undistorted as the right one
+    # flipped map (a shoe's heel sent to its toe) is as undistorted as the right one. Measured: the
+    # shoe's mirrored map agrees on 5 %, the other pairs' HKS/WKS maps on 26-100 % (benchmarks/RESULTS.md)
+    min_agreement: float = Field(0.25, ge=0, le=1, description="fraction of the template an alternative's images "
+                                 "must share with the primary map's (within 20 % of the target's size)")
     # a single ZoomOut size's map flips some keypoints between neighbouring parts under 1e-12 m input
     # changes; the medoid of the transfers at several sizes does not (benchmarks/bench_keypoints.py)
     zoomout_sizes: list[Annotated[int, Field(ge=2, le=100)]] = Field(
         default_factory=lambda: [30, 40, 50, 65, 80],
         description="ZoomOut sizes whose keypoint transfers vote (their medoid); [] = the single map")
-    min_agreement: float = Field(0.5, ge=0, le=1, description="fraction of the template an alternative's images "
-                                 "must share with the primary map's (within 20 % of the target's size)")
 
     @field_validator("features", "alternatives")
     @classmethod
