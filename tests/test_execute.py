@@ -93,7 +93,7 @@ def test_dry_run_slow(task, tmp_path_factory):
 
 def test_transferred_keypoints_land_in_the_right_semantic_group(tmp_path_factory):
     """The issue's goal: 90% of keypoints. Over all six recipes (benchmarks/RESULTS.md) 9 of 10 as
-    shipped, 27 of 30 over perturbed repeats: only the ornament's loop is taken on the cap (its
+    shipped, 45 of 50 over perturbed repeats: only the ornament's loop is taken on the cap (its
     contact is estimated 1 mm from the cap's surface). The recipes run by default (peel: 2, pen: 3)
     were right in every repeat, so they are held to the goal here; all ten in the next test."""
     hits = []
