@@ -60,7 +60,7 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
         out.append({"step": step.name, "contact": step.contact, "features": choice.features,
                     "position": v[choice.vertex].tolist(),
                     "peers": {
-                        # one map's image of the contact vertex (the transfer of session 3)
+                        # one map's image of the contact vertex (before the per-keypoint choice and the patch)
                         **{f"{kind} map, contact vertex": v[m.result.source_to_target[c.vertex]].tolist()
                            for kind, m in maps[key].items()},
                         # the chosen feature set's patch transfer at one ZoomOut size (no vote)
