@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from demo2robot.geometry.geodesic import heat_solver
+from demo2robot.geometry.geodesic import geodesic_from
 
 
 def local_distortion(source_vertices: np.ndarray, source_faces: np.ndarray, target_vertices: np.ndarray,
@@ -57,11 +57,9 @@ def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreemen
 def _both_ways(vertices: np.ndarray, faces: np.ndarray, a: int, b: np.ndarray) -> np.ndarray:
     """Geodesic distances a -> b[j], averaged with b[j] -> a: the heat method is not symmetric, and its
     one-way error is of the size of the differences between candidate maps."""
-    solver = heat_solver(vertices, faces)  # one factorisation for both directions
-    from_a = solver.compute_distance(int(a))[b]
     unique, where = np.unique(b, return_inverse=True)
-    to_a = np.array([solver.compute_distance(int(u))[a] for u in unique])[where]
-    return 0.5 * (from_a + to_a)
+    D = geodesic_from(vertices, faces, np.concatenate([[a], unique]))  # one factorisation for all sources
+    return 0.5 * (D[0, b] + D[1:, a][where])
 
 
 def medoid(points: np.ndarray, at_most: int = 400, seed: int = 0) -> int:

@@ -25,7 +25,7 @@ from demo2robot.recipes.schema import Recipe, Step
 from demo2robot.robot.calibration import Calibration
 from demo2robot.robot.clearance import check_arm_clearance
 from demo2robot.robot.planner import ArmSetup, arm_setup, ik_chain, interpolate, workspace_of
-from demo2robot.robot.safety import PlanRejected, check_trajectory
+from demo2robot.robot.safety import CollisionRejected, PlanRejected, check_trajectory
 from demo2robot.robot.trajectory import JointTrajectory, chain
 
 log = logging.getLogger("demo2robot")
@@ -173,7 +173,7 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
                 return sp
             except PlanRejected as exc:
                 reasons.append(str(exc))
-                if "collision" not in str(exc) and "comes within" not in str(exc):
+                if not isinstance(exc, CollisionRejected):  # only a collision can be detoured around
                     break
     raise PlanRejected(reasons[0] + (f" (and {len(reasons) - 1} other grasps failed)" if len(reasons) > 1 else ""))
 

@@ -10,14 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 from demo2robot.robot.planner import ArmSetup
-from demo2robot.robot.safety import PlanRejected
+from demo2robot.robot.safety import CollisionRejected, step_name
 from demo2robot.robot.trajectory import JointTrajectory
 
 
-def arm_shapes(setup: ArmSetup, q: np.ndarray) -> list[tuple[str, object, np.ndarray]]:
-    """(name, coal geometry, T_world_shape) of the arm's links and its gripper box at configuration q."""
+def arm_shapes(setup: ArmSetup, q: np.ndarray, gripper=None) -> list[tuple[str, object, np.ndarray]]:
+    """(name, coal geometry, T_world_shape) of the arm's links and its gripper box at configuration q
+    (`gripper`: the arm's _gripper_box, when the caller built it once for many configurations)."""
     shapes = setup.robot.link_geometries(q, setup.T_world_base)
-    box, T_flange_box = _gripper_box(setup)
+    box, T_flange_box = gripper or _gripper_box(setup)
     T_world_flange = setup.T_world_base @ setup.robot.fk(q)
     return shapes + [(f"{setup.name} gripper", box, T_world_flange @ T_flange_box)]
 
@@ -41,7 +42,7 @@ def _gripper_box(setup: ArmSetup):
 
 def check_arm_clearance(traj: JointTrajectory, moving: ArmSetup, resting: list[tuple[ArmSetup, np.ndarray]],
                         clearance: float = 0.01, stride: int = 10) -> None:
-    """Raise PlanRejected at the first sample (every `stride`-th and the last) where a shape of the
+    """Raise CollisionRejected at the first sample (every `stride`-th and the last) where a shape of the
     moving arm comes within `clearance` m of a shape of a resting arm (given with its configuration)."""
     import coal
     if not resting:
@@ -49,15 +50,16 @@ def check_arm_clearance(traj: JointTrajectory, moving: ArmSetup, resting: list[t
     request = coal.CollisionRequest()
     request.security_margin = clearance
     fixed = [(other.name, n, g, _tf(T)) for other, q in resting for n, g, T in arm_shapes(other, q)]
+    gripper = _gripper_box(moving)
     for k in sorted(set(range(0, len(traj.q), stride)) | {len(traj.q) - 1}):
-        for name, geometry, T in arm_shapes(moving, traj.q[k]):
+        for name, geometry, T in arm_shapes(moving, traj.q[k], gripper):
             tf = _tf(T)
             for arm, other_name, other_geometry, other_tf in fixed:
                 result = coal.CollisionResult()
                 if coal.collide(geometry, tf, other_geometry, other_tf, request, result):
-                    step = traj.step_names[int(traj.step[k])] if traj.step_names else str(int(traj.step[k]))
-                    raise PlanRejected(f"plan refused: arm {traj.arm}, step {step!r}, t = {traj.t[k]:.3f} s: "
-                                       f"{name} comes within {1000 * clearance:.0f} mm of arm {arm}'s {other_name}")
+                    raise CollisionRejected(f"plan refused: arm {traj.arm}, step {step_name(traj, k)!r}, t = "
+                                            f"{traj.t[k]:.3f} s: {name} comes within {1000 * clearance:.0f} mm "
+                                            f"of arm {arm}'s {other_name}")
 
 
 def _tf(T: np.ndarray):

@@ -21,12 +21,21 @@ class PlanRejected(InputError):
         super().__init__(None, message)
 
 
+class CollisionRejected(PlanRejected):
+    """A plan refused for a collision or too little clearance: another grasp or a detour may avoid it."""
+
+
 @dataclass(frozen=True)
 class Workspace:
     lo: np.ndarray  # world frame box the tool must stay in
     hi: np.ndarray
     table_z: float  # world z of the table top
     clearance: float = 0.005  # m every joint origin and the tool keep above the table
+
+
+def step_name(traj: JointTrajectory, k: int) -> str:
+    """The recipe step that sample k serves."""
+    return traj.step_names[int(traj.step[k])] if traj.step_names else str(int(traj.step[k]))
 
 
 def check_trajectory(traj: JointTrajectory, robot: RobotModel, limits: MotionLimits, T_world_base: np.ndarray,
@@ -37,9 +46,8 @@ def check_trajectory(traj: JointTrajectory, robot: RobotModel, limits: MotionLim
     T_flange_tcp = np.eye(4) if T_flange_tcp is None else T_flange_tcp
     names = [robot.model.names[i + 1] for i in range(robot.nq)]
 
-    def refuse(k: int, what: str) -> None:
-        step = traj.step_names[int(traj.step[k])] if traj.step_names else str(int(traj.step[k]))
-        raise PlanRejected(f"plan refused: arm {traj.arm}, step {step!r}, t = {traj.t[k]:.3f} s: {what}")
+    def refuse(k: int, what: str, error=PlanRejected) -> None:
+        raise error(f"plan refused: arm {traj.arm}, step {step_name(traj, k)!r}, t = {traj.t[k]:.3f} s: {what}")
 
     for k, q in enumerate(traj.q):
         bad = np.flatnonzero((q < limits.lower - tolerance) | (q > limits.upper + tolerance))
@@ -70,4 +78,4 @@ def check_trajectory(traj: JointTrajectory, robot: RobotModel, limits: MotionLim
         if k % collision_stride == 0 or k == len(traj.q) - 1:
             hit = robot.collision(q)
             if hit is not None:
-                refuse(k, f"collision between {hit[0]} and {hit[1]}")
+                refuse(k, f"collision between {hit[0]} and {hit[1]}", CollisionRejected)

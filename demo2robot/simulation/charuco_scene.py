@@ -85,7 +85,7 @@ def _wrist_view(rng) -> np.ndarray:
     cam = orbit_pose(np.array([rng.uniform(-0.02, 0.02), rng.uniform(-0.02, 0.02), 0.0]),
                      rng.uniform(0.3, 0.42), rng.uniform(55, 85), rng.uniform(0, 360))
     a = rng.uniform(-0.4, 0.4)  # a twist about the optical axis: hand-eye needs rotation about several axes
-    return cam @ make_T(np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]]))
+    return cam @ make_T(_rotation([0.0, 0.0, 1.0], a))
 
 
 def _held_board_pose(rng, cam: np.ndarray) -> np.ndarray:

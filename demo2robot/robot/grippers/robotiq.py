@@ -93,7 +93,7 @@ class RobotiqURCap:
         """Move to `width` (0 closes until the fingers stop on something); True if they stopped on an object."""
         self._set(POS=self.count(width), SPE=self.config.speed, FOR=self.config.force)
         self._set(GTO=1)
-        obj = self._wait(lambda: (lambda o: o if o != 0 else None)(self._get("OBJ")), f"the move to {1000 * width:.0f} mm")
+        obj = self._wait(lambda: self._get("OBJ") or None, f"the move to {1000 * width:.0f} mm")  # 0: still moving
         return obj in (1, 2)
 
     def close(self) -> None:
