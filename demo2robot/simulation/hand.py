@@ -12,6 +12,9 @@ import trimesh
 
 FINGERTIP_RADIUS = 0.008  # m: the index tip touches the surface at r from its centre
 SKIN = np.array([0.87, 0.64, 0.52])
+# hand frame: the back of the palm, where the wrist and forearm start
+WRIST = np.array([-0.035, 0.0, 0.155])
+FOREARM_RADIUS = 0.026
 
 
 def _capsule(a: np.ndarray, b: np.ndarray, radius: float) -> trimesh.Trimesh:
@@ -59,20 +62,28 @@ def hand_mesh(curl: float = 0.0) -> trimesh.Trimesh:
     return mesh
 
 
-def hand_pose(contact: np.ndarray, normal: np.ndarray, camera_eye: np.ndarray, roll: float = 0.0) -> np.ndarray:
+def hand_pose(contact: np.ndarray, normal: np.ndarray, camera_eye: np.ndarray, roll: float = 0.0,
+              reach: str = "far") -> np.ndarray:
     """T_world_hand with the fingertip touching `contact` (surface normal `normal`, outward).
 
     The finger points into the surface, tilted towards coming from above (a hand reaches down onto a
     table) and from beyond the object rather than from the camera's side (a demonstrator faces the
     camera, so the hand does not hide its own contact); the fingertip sphere's centre sits one radius
-    outside the surface.
+    outside the surface. reach="near": the hand comes from the camera's side instead, diagonally (its arm
+    then passes between the camera and the object, over it).
     """
+    if reach not in ("far", "near"):
+        raise ValueError(f"reach must be far or near, not {reach!r}")
     n = normal / np.linalg.norm(normal)
     up = np.array([0.0, 0.0, 1.0])
     to_cam = (camera_eye - contact) * [1, 1, 0]
     to_cam /= max(np.linalg.norm(to_cam), 1e-9)
     side = np.cross(up, to_cam)
-    back = n + 0.9 * up + 0.2 * side - 0.7 * to_cam  # hand frame +z: from the tip back up the finger
+    # hand frame +z: from the tip back up the finger
+    if reach == "far":
+        back = n + 0.9 * up + 0.2 * side - 0.7 * to_cam
+    else:  # from the camera's side, a little to one side, so that the arm passes beside the camera
+        back = n + 0.9 * up + 0.5 * side + 0.8 * to_cam
     back /= np.linalg.norm(back)
     ref = np.array([1.0, 0.0, 0.0]) if abs(back[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     x = np.cross(ref, back)
@@ -83,3 +94,28 @@ def hand_pose(contact: np.ndarray, normal: np.ndarray, camera_eye: np.ndarray, r
     T[:3, :3] = R
     T[:3, 3] = contact + FINGERTIP_RADIUS * n
     return T
+
+
+def arm_axis(T_world_hand: np.ndarray, elevation_deg: float = 25.0) -> np.ndarray:
+    """The forearm's direction (world, unit) from the wrist: along the hand's back direction seen from above,
+    rising at `elevation_deg` (a forearm held lower than the steep finger)."""
+    back = T_world_hand[:3, 2]
+    h = np.array([back[0], back[1], 0.0])
+    if np.linalg.norm(h) < 1e-6:
+        h = T_world_hand[:3, 0] * [1, 1, 0]
+    h /= np.linalg.norm(h)
+    a = h * np.cos(np.radians(elevation_deg)) + np.array([0, 0, 1.0]) * np.sin(np.radians(elevation_deg))
+    return a / np.linalg.norm(a)
+
+
+def arm_meshes(T_world_hand: np.ndarray, length: float = 0.6, sleeve_from: float | None = None,
+               elevation_deg: float = 25.0) -> tuple[trimesh.Trimesh, trimesh.Trimesh | None]:
+    """The forearm (world frame) from the wrist along `arm_axis`, `length` metres; with `sleeve_from`, the arm
+    is bare skin for that many metres from the wrist and a (wider) sleeve beyond. Returns (skin, sleeve)."""
+    wrist = T_world_hand[:3, :3] @ WRIST + T_world_hand[:3, 3]
+    a = arm_axis(T_world_hand, elevation_deg)
+    if sleeve_from is None or sleeve_from >= length:
+        return _capsule(wrist, wrist + length * a, FOREARM_RADIUS), None
+    skin = _capsule(wrist, wrist + max(sleeve_from, 0.01) * a, FOREARM_RADIUS)
+    sleeve = _capsule(wrist + sleeve_from * a, wrist + length * a, FOREARM_RADIUS + 0.012)
+    return skin, sleeve

@@ -1,5 +1,11 @@
 """Write a simulated task recording: the rendered RGB-D stream, calibration, /tf when the camera is
-arm-mounted, and the ground truth (meshes with groups, object and camera poses, true contacts)."""
+arm-mounted, and the ground truth (meshes with groups, object and camera poses, true contacts; on request
+the hand and arm mask).
+
+/ground_truth/hand_mask (SimConfig.gt_hand_mask): foxglove.RawImage, encoding "mono8", one per colour
+frame at its stamp, registered to it: 255 where the hand is the nearest surface, 170 the bare forearm,
+85 a sleeve, 0 anything else (hand + arm = mask > 0). `read_hand_masks` reads them back.
+"""
 
 from __future__ import annotations
 
@@ -10,8 +16,9 @@ from typing import Callable
 import numpy as np
 
 from demo2robot import __version__
-from demo2robot.io.recording import (GT_CAMERA_TOPIC, GT_POSES_TOPIC, GroundTruthObject, Intrinsics,
+from demo2robot.io.recording import (CAMERA_FRAME, GT_CAMERA_TOPIC, GT_POSES_TOPIC, GroundTruthObject, Intrinsics,
                                      RecordingMetadata, RecordingWriter)
+from demo2robot.simulation.conditions import DEFAULT, Conditions
 from demo2robot.simulation.rgbd import render_rgbd
 from demo2robot.geometry.rigid import transform
 from demo2robot.simulation.scene import TaskScene
@@ -19,6 +26,8 @@ from demo2robot.simulation.tasks import SCENES
 
 # 320x240 at fx = 307 px: a D435's colour stream at 640x480 binned 2x2, to keep the bundled files small
 SIM_WIDTH, SIM_HEIGHT, SIM_FOCAL = 320, 240, 307.0
+HAND_MASK_TOPIC = "/ground_truth/hand_mask"
+MASK_VALUES = {"hand": 255, "forearm": 170, "sleeve": 85}
 
 
 @dataclass(frozen=True)
@@ -33,7 +42,42 @@ class SimConfig:
     focal: float = SIM_FOCAL
     color_format: str = "jpeg"
     camera_tf: bool | None = None  # publish /tf camera poses (an arm-mounted camera); default: targets only
+    #    (never by default with a fixed camera: a tripod, pose unknown)
     seed: int = 0
+    conditions: Conditions = DEFAULT  # light, skin, prints, cloth table, fixed camera, forearm (conditions.py)
+    gt_hand_mask: bool = False  # write /ground_truth/hand_mask per frame
+
+
+def hand_mask(surfaces, surface_ids: np.ndarray) -> np.ndarray:
+    """(H, W) uint8: MASK_VALUES where the hand, forearm or sleeve is the nearest surface, else 0."""
+    mask = np.zeros(surface_ids.shape, np.uint8)
+    for k, s in enumerate(surfaces):
+        if s.name in MASK_VALUES:
+            mask[surface_ids == k] = MASK_VALUES[s.name]
+    return mask
+
+
+def _write_mask(writer: RecordingWriter, mask: np.ndarray, stamp_ns: int) -> None:
+    from foxglove_schemas_protobuf import RawImage_pb2
+    h, w = mask.shape
+    msg = RawImage_pb2.RawImage(frame_id=CAMERA_FRAME, width=w, height=h, encoding="mono8", step=w,
+                                data=np.ascontiguousarray(mask, np.uint8).tobytes())
+    msg.timestamp.seconds, msg.timestamp.nanos = divmod(int(stamp_ns), 1_000_000_000)
+    writer._write_pb(HAND_MASK_TOPIC, msg, stamp_ns)
+
+
+def read_hand_masks(path: str | Path) -> list[tuple[int, np.ndarray]]:
+    """(stamp ns, (H, W) uint8 mask) of every /ground_truth/hand_mask message, in file order."""
+    from foxglove_schemas_protobuf import RawImage_pb2
+    from mcap.reader import make_reader
+    out = []
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=[HAND_MASK_TOPIC]):
+            msg = RawImage_pb2.RawImage()
+            msg.ParseFromString(message.data)
+            img = np.frombuffer(msg.data, np.uint8).reshape(msg.height, msg.step)[:, :msg.width]
+            out.append((int(message.log_time), img.copy()))
+    return out
 
 
 def record_sim(out: str | Path, config: SimConfig, should_stop: Callable[[], bool] = lambda: False,
@@ -42,15 +86,24 @@ def record_sim(out: str | Path, config: SimConfig, should_stop: Callable[[], boo
     if config.scene not in SCENES:
         raise KeyError(config.scene)
     task = SCENES[config.scene]
-    scene = TaskScene(task, config.role, seed=config.seed)
-    states = scene.timeline(config.scan_frames, config.fps)
+    cond = config.conditions
+    scene = TaskScene(task, config.role, seed=config.seed, conditions=cond)
+    intr = Intrinsics.pinhole(config.width, config.height, config.focal)
+    states = scene.timeline(config.scan_frames, config.fps, intrinsics=intr)
     if config.max_frames is not None:
         states = states[:config.max_frames]
-    intr = Intrinsics.pinhole(config.width, config.height, config.focal)
-    with_tf = (config.role == "target") if config.camera_tf is None else config.camera_tf
+    if config.camera_tf is None:
+        with_tf = config.role == "target" and not cond.fixed_camera
+    else:
+        with_tf = config.camera_tf
+    extra = {"role": config.role, "camera": "arm-mounted" if with_tf else "handheld"}
+    if cond.fixed_camera:
+        extra["camera"] = "fixed"
+    if cond != DEFAULT:
+        extra["conditions"] = repr(cond)
     meta = RecordingMetadata(device="sim", serial=f"sim-{config.seed}", task=task.name, scene=config.scene,
-                             software_version=__version__,
-                             extra={"role": config.role, "camera": "arm-mounted" if with_tf else "handheld"})
+                             software_version=__version__, extra=extra)
+    gains = cond.gains()
     rng = np.random.default_rng(config.seed + (0 if config.role == "demo" else 1))
     written = 0
     with RecordingWriter(out, meta, intr, color_format=config.color_format) as writer:
@@ -60,8 +113,11 @@ def record_sim(out: str | Path, config: SimConfig, should_stop: Callable[[], boo
         for k, state in enumerate(states):
             if should_stop():
                 break
-            frame = render_rgbd(scene.surfaces(state), intr, state.camera, rng)
+            surfaces = scene.surfaces(state)
+            frame = render_rgbd(surfaces, intr, state.camera, rng, gains=gains, color_noise=cond.color_noise)
             writer.write_frame(state.stamp_ns, frame.color, frame.depth_mm, state.camera if with_tf else None)
+            if config.gt_hand_mask:
+                _write_mask(writer, hand_mask(surfaces, frame.surface_ids), state.stamp_ns)
             writer.write_gt_pose(GT_CAMERA_TOPIC, "camera", state.camera, state.stamp_ns)
             for name, T in state.object_poses.items():
                 writer.write_gt_pose(GT_POSES_TOPIC, name, T, state.stamp_ns)

@@ -70,9 +70,22 @@ def table_texture(points: np.ndarray) -> np.ndarray:
     return np.stack([g * 0.85, g * 0.9, g * 1.0], axis=1)
 
 
+def cloth_texture(points: np.ndarray, base: np.ndarray) -> np.ndarray:
+    """A plain cloth of colour `base`: a fine weave and faint blotches (dyed cloth is not uniform), little
+    texture for odometry to hold on to, as on a real black table cloth."""
+    x, y = points[:, 0], points[:, 1]
+    g = 1.0 + 0.25 * (_value_noise(x, y, 0, 0.0015) - 0.5) + 0.2 * (_value_noise(x, y, 1, 0.05) - 0.5)
+    return np.clip(np.asarray(base, float)[None] * g[:, None], 0, 1)
+
+
 def render_rgbd(surfaces: list[Surface], intr: Intrinsics, T_world_camera: np.ndarray,
-                rng: np.random.Generator | None = None) -> Render:
-    """Colour and noisy depth of the scene seen from T_world_camera (OpenCV axes: x right, y down, z forward)."""
+                rng: np.random.Generator | None = None, gains: np.ndarray | None = None,
+                color_noise: float = 2.0) -> Render:
+    """Colour and noisy depth of the scene seen from T_world_camera (OpenCV axes: x right, y down, z forward).
+
+    `gains`: per-channel (R, G, B) factors on the linear colour before the sensor noise (white balance
+    times exposure: a cool cast, dim light); `color_noise`: the sensor noise's sigma in 8-bit levels.
+    """
     import open3d as o3d
     scene = o3d.t.geometry.RaycastingScene()
     for s in surfaces:
@@ -105,6 +118,8 @@ def render_rgbd(surfaces: list[Surface], intr: Intrinsics, T_world_camera: np.nd
             albedo[sel] = np.einsum("qc,qcd->qd", b, s.vertex_colors[f])
         elif s.pattern == "table":
             albedo[sel] = table_texture(points[sel])
+        elif s.pattern == "cloth":
+            albedo[sel] = cloth_texture(points[sel], s.color if s.color is not None else (0.1, 0.1, 0.1))
         elif s.texture is not None:
             img, x0, y0, tex_w, tex_h = s.texture
             local = points[sel] if s.texture_frame is None else \
@@ -120,6 +135,8 @@ def render_rgbd(surfaces: list[Surface], intr: Intrinsics, T_world_camera: np.nd
     shade = AMBIENT + (1 - AMBIENT) * np.clip(n @ LIGHT, 0, 1)
     color = albedo * shade[:, None]
     color[gid < 0] = (0.3, 0.3, 0.32)  # the room behind the table
+    if gains is not None:
+        color = color * np.asarray(gains, float)[None]
     cos = np.abs(np.einsum("ij,ij->i", n, view))
 
     rng = rng or np.random.default_rng(0)
@@ -127,5 +144,5 @@ def render_rgbd(surfaces: list[Surface], intr: Intrinsics, T_world_camera: np.nd
     noisy = z + rng.normal(size=z.shape) * (SIGMA_0 + SIGMA_2 * z ** 2)
     holes = (~ok) | (cos < GRAZING) | (rng.random(z.shape) < DROPOUT)
     depth_mm = np.where(holes, 0, np.round(noisy * 1000.0)).clip(0, 65535).astype(np.uint16)
-    color8 = np.clip(255 * color + rng.normal(scale=2.0, size=color.shape), 0, 255).astype(np.uint8)
+    color8 = np.clip(255 * color + rng.normal(scale=color_noise, size=color.shape), 0, 255).astype(np.uint8)
     return Render(color8.reshape(h, w, 3), depth_mm.reshape(h, w), gid.reshape(h, w))
