@@ -227,8 +227,13 @@ def _face_to_vertex_colors(n_vertices: int, faces: np.ndarray, face_colors: np.n
     return (acc / np.maximum(cnt, 1.0)[:, None]).astype(np.float32)
 
 
-def save_mesh(mesh: Mesh, path: str | Path) -> Path:
-    """Write PLY/OBJ/OFF with vertex colours (when present), vertex order unchanged."""
+FRAME_COMMENT = b"comment demo2robot frame "
+
+
+def save_mesh(mesh: Mesh, path: str | Path, frame: str | None = None) -> Path:
+    """Write PLY/OBJ/OFF with vertex colours (when present), vertex order unchanged. `frame`: the
+    coordinate frame the vertices are in (`camera_0`, `world`, ...), kept in a PLY header comment so
+    that a mesh read back later says where it is."""
     import trimesh
 
     path = Path(path)
@@ -239,4 +244,19 @@ def save_mesh(mesh: Mesh, path: str | Path) -> Path:
     tm = trimesh.Trimesh(mesh.vertices, mesh.faces, vertex_colors=colors, process=False)
     with atomic_output(path) as tmp:
         tm.export(str(tmp), file_type=path.suffix.lower().lstrip("."))
+        if frame is not None and path.suffix.lower() == ".ply":
+            data = tmp.read_bytes()
+            head = data.index(b"\n", data.index(b"format")) + 1  # after the format line, as PLY wants
+            tmp.write_bytes(data[:head] + FRAME_COMMENT + frame.encode() + b"\n" + data[head:])
     return path
+
+
+def mesh_frame(path: str | Path) -> str | None:
+    """The frame a PLY written by save_mesh names, or None."""
+    with open(path, "rb") as f:
+        header = f.read(4096)
+    end = header.find(b"end_header")
+    for line in header[: end if end >= 0 else len(header)].splitlines():
+        if line.startswith(FRAME_COMMENT):
+            return line[len(FRAME_COMMENT):].decode().strip()
+    return None

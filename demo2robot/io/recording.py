@@ -450,9 +450,17 @@ def _decode_color(path: Path, channel, message, is_raw: bool) -> np.ndarray:
     return bgr[..., ::-1].copy()
 
 
-def read_recording(path: str | Path, allow_truncated: bool = True) -> Recording:
-    """Frames paired by stamp, calibration and /tf poses; ground-truth topics are never decoded."""
+def read_recording(path: str | Path, allow_truncated: bool = True, stride: int = 1, max_frames: int | None = None,
+                   pose_tolerance_ns: int | None = None) -> Recording:
+    """Frames paired by stamp, calibration and /tf poses; ground-truth topics are never decoded.
+
+    `stride`, `max_frames`: keep every stride-th frame, at most max_frames of them (only those are
+    decoded: a long recording need not fit in memory). Poses (/tf, /arm/tool_pose) may come from
+    another clock: each frame takes the pose nearest its stamp within `pose_tolerance_ns` (default:
+    half the median frame spacing); frames left without one are counted in a warning."""
     path = Path(path)
+    if stride < 1 or (max_frames is not None and max_frames < 1):
+        raise ValueError("stride and max_frames must be positive")
     raw = _read_raw(path, keep=lambda topic: not topic.startswith(GT_PREFIX))
     if raw.truncated and not allow_truncated:
         raise InputError(path, "recording is truncated (no MCAP footer)")
@@ -487,10 +495,14 @@ def read_recording(path: str | Path, allow_truncated: bool = True) -> Recording:
         tf = _decode(channel, message, FrameTransform_pb2.FrameTransform)
         arm_poses[message.log_time] = _matrix(tf.translation, tf.rotation)
     depths = {m.log_time: (c, m) for c, m in by_topic[DEPTH_TOPIC]}
+    # the pair was cut by a kill between the two writes
+    pairs = [(c, m) for c, m in by_topic[COLOR_TOPIC] if m.log_time in depths][::stride][:max_frames]
+    stamps = [m.log_time for _, m in pairs]
+    tol = pose_tolerance_ns if pose_tolerance_ns is not None else _default_pose_tolerance(stamps)
+    poses = _nearest(poses, stamps, tol)
+    arm_poses = _nearest(arm_poses, stamps, tol)
     frames = []
-    for channel, message in by_topic[COLOR_TOPIC]:
-        if message.log_time not in depths:
-            continue  # the pair was cut by a kill between the two writes
+    for channel, message in pairs:
         color = _decode_color(path, channel, message, schema_names.get(channel.id) == "foxglove.RawImage")
         dmsg = _decode(*depths[message.log_time], RawImage_pb2.RawImage)
         if dmsg.encoding not in ("16UC1", "mono16"):
@@ -508,11 +520,50 @@ def read_recording(path: str | Path, allow_truncated: bool = True) -> Recording:
         raise InputError(path, "recording has no colour frame with a matching depth frame")
     if all(not np.any(f.depth) for f in frames):
         raise InputError(path, "every depth image is zero")
+    _warn_unpaired(path, frames, tol, pose_frame is not None, bool(by_topic.get(ARM_POSE_TOPIC)))
     if pose_frame is not None and any(f.camera_pose is None for f in frames):
         pose_frame = None  # poses on only some frames are not a trajectory
         for f in frames:
             f.camera_pose = None
     return Recording(path, meta, intr, frames, pose_frame, raw.truncated)
+
+
+def _default_pose_tolerance(stamps: list[int]) -> int:
+    """Half the median frame spacing (a pose then pairs with at most one frame); 50 ms for one frame."""
+    if len(stamps) < 2:
+        return 50_000_000
+    return max(1, int(np.median(np.diff(np.sort(np.asarray(stamps, np.int64)))) // 2))
+
+
+def _nearest(poses: dict[int, np.ndarray], stamps: list[int], tol: int) -> dict[int, np.ndarray]:
+    """stamp -> the pose nearest it within tol (an exact stamp wins), for each stamp that has one."""
+    if not poses:
+        return {}
+    keys = np.array(sorted(poses), np.int64)
+    out = {}
+    for s in stamps:
+        if s in poses:
+            out[s] = poses[s]
+            continue
+        i = int(np.searchsorted(keys, s))
+        best = min((k for k in (i - 1, i) if 0 <= k < len(keys)), key=lambda k: abs(int(keys[k]) - s))
+        if abs(int(keys[best]) - s) <= tol:
+            out[s] = poses[int(keys[best])]
+    return out
+
+
+def _warn_unpaired(path: Path, frames: list[RGBDFrame], tol: int, camera_tf: bool, arm: bool) -> None:
+    import logging
+    log = logging.getLogger("demo2robot.io.recording")
+    checks = (("camera_pose", TF_TOPIC, camera_tf, "camera poses are not used (odometry instead)"),
+              ("arm_pose", ARM_POSE_TOPIC, arm, "those frames are left out of hand-eye"))
+    for attr, topic, present, consequence in checks:
+        if not present:
+            continue
+        missing = sum(getattr(f, attr) is None for f in frames)
+        if missing:
+            log.warning("%s: %d of %d frames have no %s pose within %.1f ms of their stamp: %s",
+                        path, missing, len(frames), topic, tol / 1e6, consequence)
 
 
 def read_ground_truth(path: str | Path) -> GroundTruth:

@@ -16,6 +16,7 @@ class BoardSpec:
     square: float = 0.03  # m
     marker: float = 0.022  # m
     dictionary: str = "DICT_5X5_100"
+    legacy: bool = False  # printed by OpenCV < 4.6 (or calib.io): even row counts start the other colour
 
     @property
     def size(self) -> tuple[float, float]:
@@ -24,7 +25,10 @@ class BoardSpec:
     def board(self):
         import cv2
         d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
-        return cv2.aruco.CharucoBoard(self.squares, self.square, self.marker, d)
+        b = cv2.aruco.CharucoBoard(self.squares, self.square, self.marker, d)
+        if self.legacy:
+            b.setLegacyPattern(True)
+        return b
 
     def image(self, px_per_m: float = 5000.0) -> np.ndarray:
         """The printable board, (H, W) uint8; one pixel per 0.2 mm by default."""

@@ -17,7 +17,7 @@ import numpy as np
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import make_T
 from demo2robot.grasping.antipodal import Grasp, GraspConfig, sample_grasps
-from demo2robot.io.recording import read_recording
+from demo2robot.io.formats import open_recording  # any input format: bags and frame folders too
 from demo2robot.matching.contact_transfer import CandidateMap, KeypointTransfer, candidate_maps, transfer_contact
 from demo2robot.perception.demo import Demo, process_demo
 from demo2robot.perception.frames import PerceptionConfig
@@ -107,9 +107,9 @@ def _moved(T: np.ndarray, move) -> np.ndarray:
 def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
     say = progress or (lambda stage: None)
     say("processing the demo")
-    demo = process_demo(read_recording(recipe.path(recipe.demo)), PerceptionConfig())
+    demo = process_demo(open_recording(recipe.path(recipe.demo)), PerceptionConfig())
     say("scanning the target")
-    target_rec = read_recording(recipe.path(recipe.target))
+    target_rec = open_recording(recipe.path(recipe.target))
     # the arms plan in the calibration's world: a camera-frame scan goes there through the extrinsic
     scan = scan_in_world(process_scan(target_rec, PerceptionConfig()), cal, target_rec)
     arms = {name: arm_setup(name, cal) for name in sorted({s.arm for s in recipe.steps})}
