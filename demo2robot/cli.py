@@ -7,7 +7,7 @@ import sys
 import time
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator, Optional
+from typing import Annotated, Iterator, Optional
 
 import numpy as np
 import typer
@@ -24,7 +24,7 @@ app = typer.Typer(
 )
 dataset_app = typer.Typer(no_args_is_help=True, help="Generate datasets in the DenseCorr3D layout.")
 app.add_typer(dataset_app, name="dataset")
-err = Console(stderr=True)
+err = Console(stderr=True, soft_wrap=True)  # one message, one line (no wrapping at 80 columns)
 
 
 def setup_logging() -> None:
@@ -458,16 +458,19 @@ def record(
     camera: str = typer.Option("sim", help="realsense | sim"),
     seconds: Optional[float] = typer.Option(None, help="stop after this long (at --fps)"),
     frames: Optional[int] = typer.Option(None, help="stop after this many frames"),
-    fps: float = typer.Option(10.0, help="frame rate (sim: the stamps' spacing; realsense: 6, 15, 30)"),
+    fps: Optional[float] = typer.Option(None, help="frame rate (sim: the stamps' spacing, default 10; realsense: a mode the device offers, default 30)"),
     scene: str = typer.Option("banana", help="sim scene: banana, one of the six task names, charuco (wrist hand-eye views) or charuco_static (fixed camera, board on the arm)"),
     task: Optional[str] = typer.Option(None, help="task name for the metadata (default: the scene's task)"),
     role: str = typer.Option("demo", help="sim: demo (scan orbit, then the hand) | target (orbit scan only)"),
-    color_format: str = typer.Option("jpeg", help="jpeg | png | rgb8"),
+    color_format: Optional[str] = typer.Option(None, help="jpeg | png | rgb8 (default jpeg; png with --arm-pose: calibration views want lossless corners)"),
     tf: Optional[bool] = typer.Option(None, "--tf/--no-tf", help="sim: publish /tf camera poses (default: targets)"),
     scan_frames: int = typer.Option(20, help="sim: frames of the orbit scan"),
     seed: int = typer.Option(0, help="sim: noise seed"),
     arm_pose: Optional[str] = typer.Option(None, "--arm-pose", help="realsense: NAME=ADDRESS of a UR whose flange pose goes on /arm/tool_pose with each frame (hand-eye views; read only, nothing moves)"),
     calib: Path = typer.Option(Path("calib/dual_arm.yaml"), "--calib", help="with --arm-pose: the calibration that names the arm's model"),
+    serial: Optional[str] = typer.Option(None, "--serial", help="realsense: the camera's serial number (default: the first one enumerated)"),
+    width: int = typer.Option(640, "--width", help="realsense: colour width (depth is chosen separately and aligned to colour)"),
+    height: int = typer.Option(480, "--height", help="realsense: colour height"),
 ) -> None:
     """Record RGB-D into MCAP (Foxglove schemas). Ctrl-C or SIGTERM finishes the file properly."""
     import signal
@@ -476,6 +479,12 @@ def record(
 
     if out.suffix.lower() != ".mcap":
         raise InputError(out, "output file must end in .mcap")
+    if color_format is None:
+        color_format = "png" if arm_pose else "jpeg"
+    if fps is None:
+        fps = 30.0 if camera == "realsense" else 10.0
+    if camera == "realsense" and fps != int(fps):
+        raise InputError(None, f"--fps must be a whole number of frames per second for a RealSense, not {fps:g}")
     if color_format not in ("jpeg", "png", "rgb8"):
         raise InputError(None, f"--color-format must be jpeg, png or rgb8, not {color_format!r}")
     if fps <= 0 or (frames is not None and frames < 1) or (seconds is not None and seconds <= 0):
@@ -512,7 +521,8 @@ def record(
                 from demo2robot.io.realsense import record_realsense
                 with _flange_pose(arm_pose, calib) as pose:
                     n = record_realsense(out, limit, int(fps), task or "", lambda: stop["signal"] is not None,
-                                         progress, color_format=color_format, arm_pose=pose)
+                                         progress, width=width, height=height, serial=serial,
+                                         color_format=color_format, arm_pose=pose)
             else:
                 raise InputError(None, f"unknown camera {camera!r} (realsense or sim)")
     finally:
@@ -542,7 +552,7 @@ def _flange_pose(arm_pose: Optional[str], calib: Path) -> Iterator:
         reader.close()
 
 
-def _perception_config(hands: str, odometry: str, no_tf: bool):
+def _perception_config(hands: str, odometry: str, no_tf: bool, camera: str = "auto"):
     from dataclasses import replace
 
     from demo2robot.perception.frames import PerceptionConfig
@@ -550,9 +560,41 @@ def _perception_config(hands: str, odometry: str, no_tf: bool):
 
     if odometry not in ("rgbd", "kiss-icp"):
         raise InputError(None, f"--odometry must be rgbd or kiss-icp, not {odometry!r}")
-    if hands not in ("skin", "mediapipe"):
-        raise InputError(None, f"--hands must be skin or mediapipe, not {hands!r}")
-    return replace(PerceptionConfig(), hands=hands, odometry=OdometryConfig(method=odometry), use_tf=not no_tf)
+    if hands not in ("auto", "skin", "mediapipe"):
+        raise InputError(None, f"--hands must be auto, mediapipe or skin, not {hands!r}")
+    if camera not in ("auto", "static", "moving"):
+        raise InputError(None, f"--camera must be auto, static or moving, not {camera!r}")
+    return replace(PerceptionConfig(), hands=hands, camera=camera, odometry=OdometryConfig(method=odometry),
+                   use_tf=not no_tf)
+
+
+def _print_perception_summary(report, templates: list, contacts: list, what: str = "template") -> None:
+    """The short summary a person reads before trusting the result, and one line per warning."""
+    kept = [v for v in report.objects if v.kept]
+    left = [v for v in report.objects if not v.kept and v.points >= 150]
+    err.print(f"demo2robot: camera {report.camera}; hands: {report.hands} (landmarks in {report.landmark_frames} "
+              f"frames); table tolerance {report.table_tolerance * 1000:.1f} mm (surface departs "
+              f"{report.table_departure * 1000:.0f} mm from a plane)", markup=False)
+    err.print(f"demo2robot: objects: {len(kept)} kept ({'; '.join(v.describe() for v in kept) or 'none'})"
+              + (f"; left out: {'; '.join(v.describe() for v in left)}" if left else ""), markup=False)
+    for k, m in enumerate(templates):
+        size = float(np.ptp(m.vertices, axis=0).max()) if m.n_vertices else 0.0
+        err.print(f"demo2robot: {what} {k}: {m.n_vertices} vertices, {size * 100:.1f} cm across", markup=False)
+    for c in contacts:
+        err.print(f"demo2robot: contact {c.index} on template {c.object}: frames {c.frames[0]}-{c.frames[1]}, "
+                  f"confidence {c.confidence:.2f}", markup=False)
+    for w in report.warnings:
+        err.print(f"demo2robot: warning: {w}", markup=False)
+
+
+def _parse_pick(pick: str | None) -> tuple[float, float] | None:
+    if pick is None:
+        return None
+    try:
+        x, y = (float(v) for v in pick.split(","))
+    except ValueError:
+        raise InputError(None, f"--pick must be X,Y in pixels, not {pick!r}") from None
+    return x, y
 
 
 @contextmanager
@@ -562,58 +604,117 @@ def _stages(description: str) -> Iterator:
         yield lambda stage, k, n: report(f"{stage} {k}/{n}")
 
 
+# the input options of every command that reads a recording (convert, demo, scan): io/formats/
+ColorTopicOpt = Annotated[Optional[str], typer.Option("--color-topic", help="ROS bag: colour image topic "
+                                                      "(default: found by type and name)")]
+DepthTopicOpt = Annotated[Optional[str], typer.Option("--depth-topic", help="ROS bag: depth image topic")]
+InfoTopicOpt = Annotated[Optional[str], typer.Option("--info-topic", help="ROS bag: the colour camera_info topic")]
+IntrinsicsOpt = Annotated[Optional[str], typer.Option("--intrinsics", help="fx,fy,cx,cy or an intrinsics "
+                                                      ".json/.yaml (frame folders without one; replaces camera_info)")]
+DepthScaleOpt = Annotated[Optional[float], typer.Option("--depth-scale", help="metres per 16-bit depth unit "
+                                                        "(default: the format's own, 0.001; TUM 0.0002)")]
+FpsOpt = Annotated[Optional[float], typer.Option("--fps", help="frame rate for the stamps of a frame folder (30)")]
+INPUT_HELP = "recording: demo2robot .mcap, ROS 2 bag (.mcap or folder), ROS 1 / RealSense .bag, or a folder of frames"
+
+
+def _open_input(path: Path, color_topic: Optional[str], depth_topic: Optional[str], info_topic: Optional[str],
+                intrinsics: Optional[str], depth_scale: Optional[float], fps: Optional[float]):
+    from demo2robot.io.formats import TopicChoice, open_recording
+    return open_recording(path, TopicChoice(color_topic, depth_topic, info_topic), intrinsics, depth_scale, fps)
+
+
+@app.command()
+def convert(
+    source: Path = typer.Argument(..., help=INPUT_HELP),
+    out: Path = typer.Option(..., "--out", "-o", help="demo2robot recording to write (.mcap)"),
+    color_format: str = typer.Option("png", help="colour in the output: png (lossless) | jpeg | rgb8"),
+    color_topic: ColorTopicOpt = None, depth_topic: DepthTopicOpt = None, info_topic: InfoTopicOpt = None,
+    intrinsics: IntrinsicsOpt = None, depth_scale: DepthScaleOpt = None, fps: FpsOpt = None,
+) -> None:
+    """Any supported RGB-D input as the project's own MCAP recording (written only when complete)."""
+    from demo2robot.io.formats import write_recording
+
+    _check_output(out, ".mcap")
+    if color_format not in ("png", "jpeg", "rgb8"):
+        raise InputError(None, f"--color-format must be png, jpeg or rgb8, not {color_format!r}")
+    if out.resolve() == source.resolve():
+        raise InputError(out, "is the input; give another output file")
+    t0 = time.perf_counter()
+    rec = _open_input(source, color_topic, depth_topic, info_topic, intrinsics, depth_scale, fps)
+    write_recording(rec, out, color_format)
+    i = rec.intrinsics
+    typer.echo(f"{len(rec.frames)} frames {i.width}x{i.height} ({rec.metadata.extra.get('source_format', 'demo2robot')})"
+               f" -> {out} ({time.perf_counter() - t0:.1f} s)")
+
+
 @app.command()
 def demo(
-    recording: Path = typer.Argument(..., help="demo recording (.mcap)"),
+    recording: Path = typer.Argument(..., help=INPUT_HELP),
     out: Path = typer.Option(..., "--out", "-o", help="folder for template.ply, contacts.json, contacts.png"),
-    hands: str = typer.Option("skin", help="hand detector: skin (offline) | mediapipe (optional extra)"),
+    hands: str = typer.Option("auto", help="hand detector: auto (MediaPipe landmarks + a skin model learned "
+                                           "from them, else the fixed colour box) | mediapipe | skin"),
+    camera: str = typer.Option("auto", help="auto (detect a fixed camera: no odometry) | static | moving"),
     odometry: str = typer.Option("rgbd", help="camera motion without /tf: rgbd (open3d) | kiss-icp"),
     no_tf: bool = typer.Option(False, "--no-tf", help="ignore /tf camera poses, use odometry"),
+    strict: bool = typer.Option(False, "--strict", help="exit with code 3 when the summary has warnings"),
     as_json: bool = typer.Option(False, "--json", help="print contacts.json to stdout"),
+    color_topic: ColorTopicOpt = None, depth_topic: DepthTopicOpt = None, info_topic: InfoTopicOpt = None,
+    intrinsics: IntrinsicsOpt = None, depth_scale: DepthScaleOpt = None, fps: FpsOpt = None,
 ) -> None:
     """Hand-object contacts of a human demo, traced back to the first frame, and the fused template mesh."""
-    from demo2robot.io.recording import read_recording
     from demo2robot.perception.demo import process_demo
     from demo2robot.perception.outputs import write_demo
 
-    config = _perception_config(hands, odometry, no_tf)
+    config = _perception_config(hands, odometry, no_tf, camera)
     if out.exists() and not out.is_dir():
         raise InputError(out, "exists and is not a folder")
     t0 = time.perf_counter()
-    rec = read_recording(recording)
+    rec = _open_input(recording, color_topic, depth_topic, info_topic, intrinsics, depth_scale, fps)
     if rec.truncated:
         err.print(f"demo2robot: warning: {recording} has no MCAP footer (recording was killed); "
                   f"using its {len(rec.frames)} complete frames", markup=False)
     with _stages("demo") as report:
         result = process_demo(rec, config, report)
     summary = write_demo(result, out, rec.intrinsics)
+    _print_perception_summary(result.report, result.templates, result.contacts)
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
     else:
+        poses = {"/tf": "/tf", "static": "fixed camera"}.get(result.report.camera, odometry)
         typer.echo(f"{len(result.contacts)} contacts on {len(result.templates)} template(s) -> {out} "
-                   f"({time.perf_counter() - t0:.1f} s; poses: {'/tf' if result.frame != 'camera_0' else odometry})")
+                   f"({time.perf_counter() - t0:.1f} s; poses: {poses})")
+    if strict and result.report.warnings:
+        err.print(f"demo2robot: --strict: {len(result.report.warnings)} warning(s); the outputs are written "
+                  "but flagged (contacts.json 'warnings')", markup=False)
+        raise typer.Exit(3)
 
 
 @app.command()
 def scan(
-    recording: Path = typer.Argument(..., help="target scan recording (.mcap)"),
+    recording: Path = typer.Argument(..., help=INPUT_HELP),
     out: Path = typer.Option(..., "--out", "-o", help="target mesh to write (.ply)"),
     all_objects: bool = typer.Option(False, "--all", help="also write every other object as <out>_<k>.ply"),
     odometry: str = typer.Option("rgbd", help="camera motion without /tf: rgbd (open3d) | kiss-icp"),
     no_tf: bool = typer.Option(False, "--no-tf", help="ignore /tf camera poses, use odometry"),
+    camera: str = typer.Option("auto", help="auto (detect a fixed camera: no odometry) | static | moving"),
+    pick: str = typer.Option(None, help="X,Y: the target is the object under this pixel of the first frame "
+                                        "(default: where the camera looked; from one viewpoint, the image centre)"),
+    color_topic: ColorTopicOpt = None, depth_topic: DepthTopicOpt = None, info_topic: InfoTopicOpt = None,
+    intrinsics: IntrinsicsOpt = None, depth_scale: DepthScaleOpt = None, fps: FpsOpt = None,
 ) -> None:
     """Fuse the scanned target object (camera poses from /tf when the recording has them)."""
-    from demo2robot.io.recording import read_recording
     from demo2robot.perception.outputs import write_scan
     from demo2robot.perception.scan import process_scan
 
     _check_output(out, ".ply")
-    config = _perception_config("skin", odometry, no_tf)
+    config = _perception_config("auto", odometry, no_tf, camera)
+    picked = _parse_pick(pick)
     t0 = time.perf_counter()
-    rec = read_recording(recording)
+    rec = _open_input(recording, color_topic, depth_topic, info_topic, intrinsics, depth_scale, fps)
     with _stages("scan") as report:
-        result = process_scan(rec, config, report)
+        result = process_scan(rec, config, report, picked)
     paths = write_scan(result, out, all_objects)
+    _print_perception_summary(result.report, [result.target], [], "target")
     typer.echo(f"target: {result.target.n_vertices} vertices in frame {result.frame!r} -> "
                f"{', '.join(map(str, paths))} ({len(result.objects)} object(s), {time.perf_counter() - t0:.1f} s)")
 
@@ -758,12 +859,19 @@ def calibrate(
     out: Path = typer.Option(..., "--out", "-o", help="calibration YAML to write (camera_to_flange or camera_to_base set)"),
     method: str = typer.Option("park", help="calibrateHandEye method: park | tsai | daniilidis"),
     mount: str = typer.Option("wrist", help="wrist: camera on the flange, board still | static: camera still, board on the flange"),
+    squares: str = typer.Option("7x5", "--squares", help="board: squares as COLUMNSxROWS"),
+    square: float = typer.Option(0.03, "--square", help="board: square side in metres"),
+    marker: float = typer.Option(0.022, "--marker", help="board: ArUco marker side in metres"),
+    dictionary: str = typer.Option("DICT_5X5_100", "--dict", help="board: OpenCV ArUco dictionary"),
+    legacy_pattern: bool = typer.Option(False, "--legacy-pattern", help="board: printed by OpenCV < 4.6 (or calib.io) with an even row count"),
 ) -> None:
-    """Hand-eye calibration (OpenCV calibrateHandEye) from ChArUco views: a wrist camera, or a fixed one."""
+    """Hand-eye calibration (OpenCV calibrateHandEye) from ChArUco views: a wrist camera, or a fixed one.
+    Record the views with lossless colour (`record --color-format png`, the default with --arm-pose)."""
     from demo2robot.io.recording import read_recording
     from demo2robot.perception.handeye import hand_eye
     from demo2robot.robot.calibration import Pose, load_calibration, save_calibration
 
+    spec = _board_spec(squares, square, marker, dictionary, legacy_pattern)
     if method not in ("park", "tsai", "daniilidis"):
         raise InputError(None, f"--method must be park, tsai or daniilidis, not {method!r}")
     if mount not in ("wrist", "static"):
@@ -773,7 +881,7 @@ def calibrate(
     cal = load_calibration(calib)
     if arm not in cal.arms:
         raise InputError(calib, f"has no arm {arm!r} (it has {', '.join(cal.arms)})")
-    result = hand_eye(read_recording(mcap), method=method, mount=mount)
+    result = hand_eye(read_recording(mcap), spec=spec, method=method, mount=mount)
     if mount == "wrist":
         cal.arms[arm].camera_to_flange = Pose.of(result.T)
     else:
@@ -782,6 +890,24 @@ def calibrate(
     where = "on the flange" if mount == "wrist" else "in the base frame"
     typer.echo(f"{arm}: camera at {np.round(1000 * result.T[:3, 3], 1).tolist()} mm {where} from {result.views} views "
                f"(board position spread {result.spread_mm:.2f} mm) -> {out}")
+
+
+def _board_spec(squares: str, square: float, marker: float, dictionary: str, legacy: bool):
+    """The ChArUco board of `calibrate`'s options (defaults: BoardSpec's), checked before any work."""
+    import cv2
+
+    from demo2robot.perception.charuco import BoardSpec
+
+    cols, _, rows = squares.lower().partition("x")
+    if not (cols.isdigit() and rows.isdigit()) or int(cols) < 2 or int(rows) < 2:
+        raise InputError(None, f"--squares must be COLUMNSxROWS with at least 2 of each (e.g. 7x5), not {squares!r}")
+    if not 0 < marker < square:
+        raise InputError(None, f"--marker ({marker:g} m) must be positive and smaller than --square ({square:g} m)")
+    if not dictionary.startswith("DICT_") or not hasattr(cv2.aruco, dictionary):
+        raise InputError(None, f"--dict {dictionary!r} is not an OpenCV ArUco dictionary (e.g. DICT_5X5_100, DICT_4X4_50)")
+
+    return BoardSpec(squares=(int(cols), int(rows)), square=float(square), marker=float(marker),
+                     dictionary=dictionary, legacy=legacy)
 
 
 @app.command("show-map")

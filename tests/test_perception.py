@@ -111,7 +111,7 @@ def test_scan_without_tf_falls_back_to_odometry(tmp_path):
 
 def test_no_hand_and_no_contact_are_clean_errors(tmp_path):
     out = tmp_path / "no_hand"
-    assert_one_line_error(run_cli("demo", TARGET, "--out", out), TARGET.name, "no hand found")
+    assert_one_line_error(run_cli("demo", TARGET, "--out", out), TARGET.name, "no hand in any frame", "target scan")
     assert not out.exists() or not any(out.iterdir())
     # the hand reaches in but the recording stops before it touches the banana
     short = tmp_path / "short.mcap"
@@ -123,7 +123,7 @@ def test_no_hand_and_no_contact_are_clean_errors(tmp_path):
 
 
 def test_skin_detector_finds_the_hand_and_not_the_objects():
-    from demo2robot.perception.hands import SkinHandDetector
+    from demo2robot.perception.hands import detect_hands
     from demo2robot.simulation.rgbd import render_rgbd
     from demo2robot.simulation.scene import TaskScene
     from demo2robot.simulation.tasks import TASKS
@@ -136,7 +136,10 @@ def test_skin_detector_finds_the_hand_and_not_the_objects():
         render = render_rgbd(surfaces, intr, state.camera)
         hand_id = [s.name for s in surfaces].index("hand")
         truth = render.surface_ids == hand_id
-        found = SkinHandDetector().mask(render.color, render.surface_ids >= 1)
+        above = render.surface_ids >= 1
+        masks, report = detect_hands([render.color], [np.ones(above.shape, np.float32)], [above], None, "skin")
+        found = masks[0].hand
+        assert report.backend == "skin-box"
         assert (found & truth).sum() / truth.sum() > 0.9
         assert (found & ~truth).sum() < 0.05 * truth.sum()
 

@@ -141,7 +141,10 @@ def _cli(monkeypatch, plan, rig, answer, log):
     monkeypatch.setattr(sys, "argv", ["demo2robot", "execute", str(RECIPE), "--arm", "ur5=127.0.0.1", "--arm", "a1=ros2",
                                       "--log", str(log)])
     err = io.StringIO()
-    monkeypatch.setattr(cli.err, "file", err)
+    # a Console of its own: patching cli.err's `file` property would leave the capture stream of this
+    # test in it afterwards (undo sets back what the getter returned, sys.stderr of the moment)
+    from rich.console import Console
+    monkeypatch.setattr(cli, "err", Console(file=err, soft_wrap=True))
     with pytest.raises(SystemExit) as info:
         cli.main()
     return info.value.code, err.getvalue()

@@ -28,6 +28,25 @@ class ContactConfig:
     snap_distance: float = 0.02  # m: a fingertip further than this from the touched object is not on it
 
 
+def scaled(config: ContactConfig, scale: float) -> ContactConfig:
+    """The pixel settings (chosen at 320 px wide) for an image `scale` times as wide."""
+    from dataclasses import replace
+    if scale == 1.0:
+        return config
+    return replace(config, fringe_px=max(1, round(config.fringe_px * scale)), ring_px=max(1, round(config.ring_px * scale)),
+                   min_blob_px=round(config.min_blob_px * scale ** 2), min_pixels=round(config.min_pixels * scale ** 2))
+
+
+def fingertip_region(fingertips: np.ndarray, finger_px: float, hand: np.ndarray) -> np.ndarray:
+    """The hand pixels within a finger width of a fingertip landmark: only these touch objects."""
+    import cv2
+    out = np.zeros(hand.shape, np.uint8)
+    r = max(2, int(round(finger_px)))
+    for u, v in fingertips:
+        cv2.circle(out, (int(round(u)), int(round(v))), r, 1, -1)
+    return out.astype(bool) & hand
+
+
 def touching_pixels(depth: np.ndarray, hand: np.ndarray, above: np.ndarray, config: ContactConfig) -> np.ndarray:
     """Flat indices of object pixels (above the table, not hand) that the hand touches in this frame."""
     import cv2

@@ -18,9 +18,10 @@ from demo2robot.errors import InputError
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import inverse, transform
 from demo2robot.io.recording import Recording
-from demo2robot.perception.contacts import contact_point, events, fingertip, hand_core, touching_pixels
-from demo2robot.perception.frames import FrameAnalysis, PerceptionConfig, analyse_frames, camera_poses
-from demo2robot.perception.fusion import fuse_objects
+from demo2robot.perception.contacts import (contact_point, events, fingertip, fingertip_region, hand_core, scaled,
+                                            touching_pixels)
+from demo2robot.perception.frames import FrameAnalysis, PerceptionConfig, SceneAnalysis, analyse_frames, camera_poses
+from demo2robot.perception.fusion import RegionVerdict, fuse_objects
 from demo2robot.perception.pointcloud import backproject
 from demo2robot.perception.tracking import ObjectTracker
 
@@ -37,6 +38,39 @@ class Contact:
 
 
 @dataclass
+class PerceptionReport:
+    """What the perception saw and how sure it is: the demo's summary and its warnings."""
+
+    camera: str  # "static", "moving (odometry)" or "/tf"
+    hands: str  # the hands backend that found the hands
+    landmark_frames: int
+    skin_model: dict | None
+    table_tolerance: float  # m
+    table_departure: float  # m: how far the table surface departs from a plane
+    objects: list[RegionVerdict]
+    warnings: list[str]
+
+    def to_json(self) -> dict:
+        return {"camera": self.camera, "hands": self.hands, "landmark_frames": self.landmark_frames,
+                "skin_model": self.skin_model, "table_tolerance_mm": round(self.table_tolerance * 1000, 1),
+                "table_departure_mm": round(self.table_departure * 1000, 1),
+                "objects": [{"size_cm": round(v.size * 100, 1), "height_cm": round(v.height * 100, 1),
+                             "kept": v.kept, "reason": v.reason} for v in self.objects],
+                "warnings": self.warnings}
+
+
+def scene_report(analysis: SceneAnalysis, frame_name: str, verdicts: list[RegionVerdict]) -> PerceptionReport:
+    if frame_name != "camera_0":
+        camera = "/tf"
+    else:
+        camera = "static" if analysis.motion is not None and analysis.motion.static else "moving (odometry)"
+    t = analysis[0].table
+    h = analysis.hands
+    return PerceptionReport(camera, h.backend, h.landmark_frames, h.colour_model, t.tolerance, t.max_departure,
+                            list(verdicts), list(h.warnings))
+
+
+@dataclass
 class Demo:
     recording: str
     frame: str  # the frame the meshes and keypoints are in: /tf's parent or "camera_0"
@@ -47,6 +81,7 @@ class Demo:
     hand_frames: int
     fused_frames: int
     hands_backend: str
+    report: PerceptionReport | None = None
 
 
 def _fusion_frames(analysis: list[FrameAnalysis], first_event: int, min_hand_px: int) -> int:
@@ -62,21 +97,26 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
     analysis = analyse_frames(rec, config, lambda k, n: say("segmenting", k, n))
     hand_frames = sum(int(a.hand.any()) for a in analysis)
     if hand_frames == 0:
-        raise InputError(rec.path, "no hand found in any frame (is a hand in view? try --hands mediapipe)")
+        raise InputError(rec.path, _no_hand_message(rec, analysis))
     poses, frame_name = camera_poses(rec, analysis, config)
     say("odometry", 1, 1)
 
     intr = rec.intrinsics
-    touching = [touching_pixels(f.depth, a.hand, a.above, config.contact) for f, a in zip(rec.frames, analysis)]
-    spans = events([len(t) for t in touching], config.contact)
+    ccfg = scaled(config.contact, analysis.pixel_scale)
+    regions = [_touch_region(a) for a in analysis]
+    touching = [touching_pixels(f.depth, r, _candidates(a, r, ccfg), ccfg) for f, a, r in zip(rec.frames, analysis, regions)]
+    spans = events([len(t) for t in touching], ccfg)
     if not spans:
         raise InputError(rec.path, "no hand-object contact found (the hand never touches an object on the table)")
-    n_fuse = _fusion_frames(analysis, spans[0][0], config.contact.min_pixels * 20)
+    n_fuse = _fusion_frames(analysis, spans[0][0], ccfg.min_pixels * 20)
     if n_fuse < 3:
         raise InputError(rec.path, f"only {n_fuse} frames before the hand touches the object: too few to fuse a template")
-    objects = fuse_objects(rec, analysis[:n_fuse], poses[:n_fuse], config)
+    verdicts: list[RegionVerdict] = []
+    static = analysis.motion is not None and analysis.motion.static
+    objects = fuse_objects(rec, analysis.frames[:n_fuse], poses[:n_fuse], config, static, verdicts)
     if not objects:
-        raise InputError(rec.path, "no object surface could be fused from the frames before the hand arrives")
+        found = "; ".join(v.describe() for v in verdicts) or "nothing above the table"
+        raise InputError(rec.path, f"no object surface could be fused from the frames before the hand arrives ({found})")
     say("fusion", 1, 1)
 
     trackers = [ObjectTracker(o) for o in objects]
@@ -94,7 +134,7 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
         if k in span_of and len(touching[k]):
             mask = np.zeros(f.depth.size, bool)
             mask[touching[k]] = True
-            hand_pts, _ = backproject(f.depth, intr, hand_core(a.hand))
+            hand_pts, _ = backproject(f.depth, intr, hand_core(regions[k]))
             touch_pts = backproject(f.depth, intr, mask.reshape(f.depth.shape))[0]
             tip = fingertip(hand_pts, a.plane.height(hand_pts), touch_pts)
             p = transform(poses[k], contact_point(touch_pts, tip)[None])[0]
@@ -109,12 +149,18 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
             samples[span_of[k]].append((k, i, q, on_tip))
         say("tracking", k - start + 1, len(rec.frames) - start)
 
-    contacts, used = [], []
+    contacts, used, dropped = [], [], []
+    needs_motion = analysis.hands.backend.endswith("+border") and analysis.background is not None
     for e, (a, b) in enumerate(spans):
         if not samples[e]:
             continue
         objs = [s[1] for s in samples[e]]
         obj = max(set(objs), key=objs.count)
+        if needs_motion and not moved_away(objects[obj], rec, analysis.background, a):
+            # the border fallback cannot tell a hand from an object it carries (set down beside this one)
+            dropped.append(f"a touch in frames {a}-{b} was dropped: with the border fallback only a touch "
+                           "that moves the object counts, and the object did not move")
+            continue
         mine = [s for s in samples[e] if s[1] == obj]
         # fingertip estimates, where there are any, are nearer the true point than the touched pixels
         mine = [s for s in mine if s[3]] or mine
@@ -127,12 +173,94 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
         if obj not in used:
             used.append(obj)
         contacts.append(Contact(len(contacts), obj, objects[obj].vertices[vid], int(vid), a, (a, b), round(conf, 3)))
+    if not contacts:
+        raise InputError(rec.path, "no hand-object contact found (" + "; ".join(dropped or ["no touch traced to an object"]) + ")")
     contacts = _merge(contacts, config.contact.merge_distance)
     # templates: the touched objects, in the order they are first touched
     order = {old: new for new, old in enumerate(used)}
     contacts = [Contact(c.index, order[c.object], c.position, c.vertex, c.frame, c.frames, c.confidence) for c in contacts]
-    return Demo(str(rec.path), frame_name, [objects[i] for i in used], contacts, poses, rec.frames[0].color.copy(),
-                hand_frames, n_fuse, config.hands)
+    templates = [objects[i] for i in used]
+    report = scene_report(analysis, frame_name, verdicts)
+    report.warnings.extend(dropped + plausibility_warnings(templates, contacts, analysis, ccfg))
+    return Demo(str(rec.path), frame_name, templates, contacts, poses, rec.frames[0].color.copy(),
+                hand_frames, n_fuse, analysis.hands.backend, report)
+
+
+def moved_away(template: Mesh, rec: Recording, background: np.ndarray, start: int, margin: float = 0.012,
+               fraction: float = 0.3) -> bool:
+    """A fixed camera's evidence that an object moved after frame `start`: where it stood in the first
+    frame (its template projected), the view now reaches further (the table behind it) in some frame."""
+    import cv2
+    from demo2robot.perception.pointcloud import project
+    intr = rec.intrinsics
+    uv, z = project(template.vertices, intr)
+    ok = (z > 0) & np.isfinite(uv).all(axis=1)
+    mask = np.zeros((intr.height, intr.width), np.uint8)
+    u, v = np.round(uv[ok]).astype(int).T
+    inside = (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
+    mask[v[inside], u[inside]] = 1
+    mask = cv2.erode(cv2.dilate(mask, np.ones((5, 5), np.uint8)), np.ones((3, 3), np.uint8)).astype(bool)
+    mask &= background > 0
+    if mask.sum() < 20:
+        return False
+    for f in rec.frames[start:]:
+        behind = (f.depth > background + margin)[mask].mean()
+        if behind >= fraction:
+            return True
+    return False
+
+
+MIN_TEMPLATE, MAX_TEMPLATE = 0.03, 0.60  # m: a hand-held object's size
+MIN_CONFIDENCE = 0.5
+
+
+def plausibility_warnings(templates: list[Mesh], contacts: list[Contact], analysis: SceneAnalysis, config) -> list[str]:
+    """What a person checking the result would question: sizes no hand-held object has, unsure
+    contacts, a contact in the frame the hand first appears in (it came in touching: a print taken
+    for skin?)."""
+    out = []
+    for k, m in enumerate(templates):
+        size = float(np.ptp(m.vertices, axis=0).max()) if m.n_vertices else 0.0
+        if not MIN_TEMPLATE <= size <= MAX_TEMPLATE:
+            out.append(f"template {k} is {size * 100:.1f} cm across (a hand-held object is "
+                       f"{MIN_TEMPLATE * 100:.0f}-{MAX_TEMPLATE * 100:.0f} cm): probably not the touched object")
+    first_hand = next((k for k, a in enumerate(analysis) if a.hand.sum() >= config.min_pixels), None)
+    for c in contacts:
+        if c.confidence < MIN_CONFIDENCE:
+            out.append(f"contact {c.index} has confidence {c.confidence:.2f} (under {MIN_CONFIDENCE}): "
+                       "the touch was seen in few frames or its position scatters")
+        if first_hand is not None and c.frame <= first_hand:
+            out.append(f"contact {c.index} starts in frame {c.frame}, where the hand first appears: "
+                       "it was never seen reaching the object (is something on the object taken for skin?)")
+    return out
+
+
+def _touch_region(a: FrameAnalysis) -> np.ndarray:
+    """What may touch: the fingertips where the landmarks are known, else the whole hand mask."""
+    if len(a.fingertips):
+        return fingertip_region(a.fingertips, a.finger_px, a.hand)
+    return a.hand
+
+
+def _candidates(a: FrameAnalysis, region: np.ndarray, config) -> np.ndarray:
+    """Object pixels that may be touched: above the table and not the rest of the hand or the arm."""
+    import cv2
+    rest = a.arm & ~region
+    if not rest.any():
+        return a.above
+    k = np.ones((2 * config.fringe_px + 1,) * 2, np.uint8)
+    return a.above & ~cv2.dilate(rest.astype(np.uint8), k).astype(bool)
+
+
+def _no_hand_message(rec: Recording, analysis: SceneAnalysis) -> str:
+    role = rec.metadata.extra.get("role", "")
+    if role == "target":
+        return "no hand in any frame, and the recording's metadata says it is a target scan (use `scan` for it)"
+    h = analysis.hands
+    if h.backend == "skin-box":
+        return ("no hand found in any frame (hand landmarks were unavailable and the fixed skin-colour box "
+                "found nothing: is a hand in view? is mediapipe installed?)")
+    return "no hand found in any frame (is a hand in view?)"
 
 
 def _fingertip_on_surface(tip_cam: np.ndarray, T_world_cam: np.ndarray, T_world_obj: np.ndarray, template: Mesh,

@@ -31,6 +31,21 @@ class FusionConfig:
 
 
 @dataclass(frozen=True)
+class RegionVerdict:
+    """An object candidate and why it was kept or left out (the demo's summary lists them)."""
+
+    size: float  # m, largest extent
+    height: float  # m above the table (99th percentile)
+    points: int
+    kept: bool
+    reason: str  # "" when kept
+
+    def describe(self) -> str:
+        what = f"{self.size * 100:.1f} cm wide, {self.height * 100:.1f} cm tall"
+        return what if self.kept else f"{what}: {self.reason}"
+
+
+@dataclass(frozen=True)
 class ObjectRegion:
     lo: np.ndarray
     hi: np.ndarray
@@ -42,26 +57,48 @@ class ObjectRegion:
 
 
 def object_regions(depths: list[np.ndarray], masks: list[np.ndarray], poses: list[np.ndarray], intr: Intrinsics,
-                   config: FusionConfig) -> list[ObjectRegion]:
-    """Clusters of above-table points over all frames, largest first."""
+                   config: FusionConfig, up: np.ndarray | None = None, floor: float = 0.0, min_height: float = 0.0,
+                   border: np.ndarray | None = None, verdicts: list[RegionVerdict] | None = None) -> list[ObjectRegion]:
+    """Clusters of above-table points over all frames, largest first. `up`/`floor`: the table in the
+    output frame (heights); `min_height`: a cluster lower than this everywhere is a fold of the cloth;
+    `border`: per frame, the pixels at the image border (a fixed camera: an object cut by the image
+    edge is incomplete). Every candidate's verdict is appended to `verdicts`."""
     import open3d as o3d
+    verdicts = [] if verdicts is None else verdicts
     pts = [transform(T, backproject(d, intr, m & (d < config.max_depth))[0]) for d, m, T in zip(depths, masks, poses)]
     if not pts or sum(len(p) for p in pts) == 0:
         return []
+    at_border = None
+    if border is not None:
+        at_border = np.concatenate([transform(T, backproject(d, intr, m & b & (d < config.max_depth))[0])
+                                    for d, m, b, T in zip(depths, masks, border, poses)])
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.concatenate(pts))).voxel_down_sample(0.004)
     # keep only points seen from several frames' worth of density: single-frame speckle is noise
     pcd, _ = pcd.remove_statistical_outlier(12, 2.0)
     labels = np.asarray(pcd.cluster_dbscan(config.cluster_eps, 6))
     P = np.asarray(pcd.points)
     out = []
+    border_tree = None
+    if at_border is not None and len(at_border):
+        from scipy.spatial import cKDTree
+        border_tree = cKDTree(at_border)
     for k in range(labels.max() + 1 if len(labels) else 0):
         q = P[labels == k]
-        if len(q) < config.min_cluster_points:
-            continue
         lo, hi = np.percentile(q, 0.5, axis=0), np.percentile(q, 99.5, axis=0)
-        if (hi - lo).max() > config.max_object_size:
-            continue
-        out.append(ObjectRegion(lo, hi, q))
+        size = float((hi - lo).max())
+        height = float(np.percentile(q @ up - floor, 99)) if up is not None else 0.0
+        reason = ""
+        if len(q) < config.min_cluster_points:
+            reason = f"too small ({len(q)} points, under {config.min_cluster_points})"
+        elif size > config.max_object_size:
+            reason = f"too big (over {config.max_object_size * 100:.0f} cm)"
+        elif up is not None and height < min_height:
+            reason = f"too flat (under {min_height * 100:.1f} cm: a fold of the cloth?)"
+        elif border_tree is not None and np.isfinite(border_tree.query(q, distance_upper_bound=0.006)[0]).mean() > 0.002:
+            reason = "touches the image border (seen only in part)"
+        verdicts.append(RegionVerdict(size, height, len(q), not reason, reason))
+        if not reason:
+            out.append(ObjectRegion(lo, hi, q))
     return sorted(out, key=lambda r: -len(r.points))
 
 
@@ -96,16 +133,24 @@ def fuse_region(colors: list[np.ndarray], depths: list[np.ndarray], masks: list[
                 colors_v[used].astype(np.float32) if len(colors_v) else None)
 
 
-def fuse_objects(rec, analysis, poses: list[np.ndarray], config) -> list[Mesh]:
-    """Every object on the table in the given frames (a Recording's first len(analysis) frames), fused."""
+def fuse_objects(rec, analysis, poses: list[np.ndarray], config, static: bool = False,
+                 verdicts: list[RegionVerdict] | None = None) -> list[Mesh]:
+    """Every object on the table in the given frames (a Recording's first len(analysis) frames), fused.
+    `static`: a fixed camera, whose objects cut by the image edge are left out."""
     frames = rec.frames[:len(analysis)]
     colors, depths, masks = [f.color for f in frames], [f.depth for f in frames], [a.objects for a in analysis]
-    regions = object_regions(depths, masks, poses, rec.intrinsics, config.fusion)
-    meshes = [fuse_region(colors, depths, masks, poses, rec.intrinsics, r, config.fusion) for r in regions]
-    # the first frame's table plane, in the output frame: objects are closed down to it
+    # the first frame's table plane, in the output frame: heights, and objects are closed down to it
     plane, T0 = analysis[0].plane, poses[0]
     up = T0[:3, :3] @ plane.normal
     floor = float(up @ (T0[:3, :3] @ (-plane.d * plane.normal) + T0[:3, 3]))
+    border = None
+    if static:
+        b = np.zeros(depths[0].shape, bool)
+        b[:2, :], b[-2:, :], b[:, :2], b[:, -2:] = True, True, True, True
+        border = [b] * len(depths)
+    min_height = 2 * analysis[0].table.tolerance
+    regions = object_regions(depths, masks, poses, rec.intrinsics, config.fusion, up, floor, min_height, border, verdicts)
+    meshes = [fuse_region(colors, depths, masks, poses, rec.intrinsics, r, config.fusion) for r in regions]
     closed = [close_bottom(m, up, floor) for m in meshes if m.n_faces >= 200]
     # to 0.1 um: multithreaded odometry and fusion differ between runs in the last bits, and remeshing
     # downstream turns last-bit differences into different meshes; rounded, reruns give the same result

@@ -24,7 +24,7 @@ def template_name(k: int) -> str:
 def write_demo(demo: Demo, out: Path, intr: Intrinsics) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     for k, mesh in enumerate(demo.templates):
-        save_mesh(mesh, out / template_name(k))  # atomic itself
+        save_mesh(mesh, out / template_name(k), demo.frame)  # atomic itself
     summary = {
         "recording": demo.recording, "frame": demo.frame, "hands": demo.hands_backend,
         "fused_frames": demo.fused_frames, "frames_with_hand": demo.hand_frames,
@@ -34,6 +34,9 @@ def write_demo(demo: Demo, out: Path, intr: Intrinsics) -> dict:
                       "frame_index": c.frame, "frames": list(c.frames), "confidence": c.confidence}
                      for c in demo.contacts],
     }
+    if demo.report is not None:
+        summary["perception"] = demo.report.to_json()
+        summary["warnings"] = list(demo.report.warnings)
     with atomic_output(out / "contacts.png") as tmp:
         _draw_contacts(demo, intr, tmp)
     with atomic_output(out / "contacts.json") as tmp:
@@ -55,15 +58,15 @@ def _draw_contacts(demo: Demo, intr: Intrinsics, path: Path) -> None:
                 continue
             col = palette[c.index % len(palette)]
             cv2.circle(img, (int(u), int(v)), 7, col, 2, cv2.LINE_AA)
-            cv2.putText(img, f"{c.index} ({c.confidence:.2f})", (int(u) + 9, int(v) - 9), cv2.FONT_HERSHEY_SIMPLEX,
+            cv2.putText(img, f"contact {c.index}, confidence {c.confidence:.2f}", (int(u) + 9, int(v) - 9), cv2.FONT_HERSHEY_SIMPLEX,
                         0.5, col, 1, cv2.LINE_AA)
     ok, buf = cv2.imencode(".png", img)
     path.write_bytes(buf.tobytes())
 
 
 def write_scan(scan: Scan, out: Path, all_objects: bool) -> list[Path]:
-    paths = [save_mesh(scan.target, out)]
+    paths = [save_mesh(scan.target, out, scan.frame)]
     if all_objects:
         for k, mesh in enumerate(scan.objects[1:], start=1):
-            paths.append(save_mesh(mesh, out.with_name(f"{out.stem}_{k}{out.suffix}")))
+            paths.append(save_mesh(mesh, out.with_name(f"{out.stem}_{k}{out.suffix}"), scan.frame))
     return paths
