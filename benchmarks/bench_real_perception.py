@@ -10,7 +10,8 @@ it finds the touched object and the contact or says it could not.
    and an orbit would hide the difference). Verdict per run: good (every true contact found within
    1 cm), said (an error, or a warning specific to the result), wrong (off by more than 1 cm with
    nothing but the generic fallback warning).
-Pictures: contacts.png of the real sequence and a mask overlay (benchmarks/figures/real_*.png).
+Pictures: contacts.png of the real sequence and a mask overlay, in outputs/bench_real/ (ignored by
+git: DexYCB's terms keep its frames, and pictures made of them, out of the repository).
 
 Run: .venv/bin/python benchmarks/bench_real_perception.py [--skip-conditions] [--seeds N]
 """
@@ -27,12 +28,12 @@ import numpy as np
 
 from demo2robot.errors import InputError
 from demo2robot.perception.demo import process_demo
-from demo2robot.perception.frames import PerceptionConfig, analyse_frames
+from demo2robot.perception.frames import PerceptionConfig, analyse_frames, camera_poses
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "real_rgbd" / "dexycb_932122060857"
 D415_NOMINAL = "616,616,320,240"
-FIGURES = ROOT / "benchmarks" / "figures"
+FIGURES = ROOT / "outputs" / "bench_real"
 CONDITIONS = [("default", {"fixed_camera": True}), ("cloth_folds", {"fixed_camera": True}),
               ("black_cloth", {"fixed_camera": True}), ("dim_cool", {"fixed_camera": True}),
               ("dark_skin", {"fixed_camera": True}), ("skin_print", {"fixed_camera": True}),
@@ -73,10 +74,17 @@ def speed(tmp: Path) -> None:
         source = "simulated real_like, 640x480 (the shared sequence is not here)"
     print(f"## Speed: {source}, {len(rec.frames)} frames {rec.intrinsics.width}x{rec.intrinsics.height}")
     new, new_err, t_new = timed(rec, PerceptionConfig())
-    old, old_err, t_old = timed(rec, replace(PerceptionConfig(), camera="moving", hands="skin"))
-    print(f"- now (fixed camera detected, landmarks + learned skin, else fallbacks): {t_new:.1f} s; {describe(new, new_err)}")
-    print(f"- old path (odometry, fixed skin box), same process: {t_old:.1f} s; {describe(old, old_err)}")
-    print(f"- ratio old / now: {t_old / t_new:.1f}x")
+    # the peer: the camera taken as moving, as before (segmentation, then RGB-D odometry on every
+    # frame: the stage that took 101 of 122 s); timed up to the poses, since on a recording without a
+    # recognisable hand the old path stops there with an error
+    old_cfg = replace(PerceptionConfig(), camera="moving")
+    t0 = time.perf_counter()
+    camera_poses(rec, analyse_frames(rec, old_cfg), old_cfg)
+    t_old = time.perf_counter() - t0
+    print(f"- now (fixed camera detected, landmarks + learned skin, else fallbacks), whole demo: {t_new:.1f} s; "
+          f"{describe(new, new_err)}")
+    print(f"- peer, same process: the camera taken as moving (segmentation + RGB-D odometry only): {t_old:.1f} s")
+    print(f"- ratio peer / now: {t_old / t_new:.1f}x")
     if new is not None:
         for w in new.report.warnings:
             print(f"  - warning: {w}")

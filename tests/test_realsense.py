@@ -327,6 +327,15 @@ def test_reading_can_subsample(tmp_path):
     assert len(read_recording(path, stride=2, max_frames=3).frames) == 3
 
 
+def test_a_recording_too_big_for_memory_is_read_at_a_stride_that_fits(tmp_path, warnings_of_reader):
+    path = _write(tmp_path / "m.mcap", n=10, arm_offsets_ms=[0] * 10)
+    w, h = read_recording(path, max_frames=1).intrinsics.width, read_recording(path, max_frames=1).intrinsics.height
+    rec = read_recording(path, memory_budget=4 * 7 * w * h)  # room for 4 decoded frames
+    assert [int(f.depth[0, 0] * 1000 + 0.5) - 500 for f in rec.frames] == [0, 3, 6, 9]
+    assert any("keeping 1 frame in 3 (4 frames)" in m for m in warnings_of_reader), warnings_of_reader
+    assert len(read_recording(path, memory_budget=10 * 7 * w * h).frames) == 10
+
+
 # ------------------------------------------------------------------ calibrate's board options
 
 def test_calibrate_board_options(monkeypatch, capsys, tmp_path):

@@ -451,13 +451,15 @@ def _decode_color(path: Path, channel, message, is_raw: bool) -> np.ndarray:
 
 
 def read_recording(path: str | Path, allow_truncated: bool = True, stride: int = 1, max_frames: int | None = None,
-                   pose_tolerance_ns: int | None = None) -> Recording:
+                   pose_tolerance_ns: int | None = None, memory_budget: float | None = None) -> Recording:
     """Frames paired by stamp, calibration and /tf poses; ground-truth topics are never decoded.
 
     `stride`, `max_frames`: keep every stride-th frame, at most max_frames of them (only those are
     decoded: a long recording need not fit in memory). Poses (/tf, /arm/tool_pose) may come from
     another clock: each frame takes the pose nearest its stamp within `pose_tolerance_ns` (default:
-    half the median frame spacing); frames left without one are counted in a warning."""
+    half the median frame spacing); frames left without one are counted in a warning.
+    `memory_budget` (bytes): decoded frames take 7 bytes a pixel (colour + float depth); a recording
+    that would need more is read with the smallest stride that fits, and says so."""
     path = Path(path)
     if stride < 1 or (max_frames is not None and max_frames < 1):
         raise ValueError("stride and max_frames must be positive")
@@ -497,6 +499,16 @@ def read_recording(path: str | Path, allow_truncated: bool = True, stride: int =
     depths = {m.log_time: (c, m) for c, m in by_topic[DEPTH_TOPIC]}
     # the pair was cut by a kill between the two writes
     pairs = [(c, m) for c, m in by_topic[COLOR_TOPIC] if m.log_time in depths][::stride][:max_frames]
+    if memory_budget is not None and pairs:
+        fit = max(1, int(memory_budget // (7 * intr.width * intr.height)))
+        if len(pairs) > fit:
+            import logging
+            step = -(-len(pairs) // fit)
+            logging.getLogger("demo2robot.io.recording").warning(
+                "%s: %d frames of %dx%d need %.1f GB decoded; keeping 1 frame in %d (%d frames) within %.1f GB",
+                path, len(pairs), intr.width, intr.height, 7 * intr.width * intr.height * len(pairs) / 1e9, step,
+                len(pairs[::step]), memory_budget / 1e9)
+            pairs = pairs[::step]
     stamps = [m.log_time for _, m in pairs]
     tol = pose_tolerance_ns if pose_tolerance_ns is not None else _default_pose_tolerance(stamps)
     poses = _nearest(poses, stamps, tol)

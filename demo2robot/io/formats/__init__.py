@@ -21,6 +21,9 @@ __all__ = ["InputFormat", "PinholeSpec", "ReadOptions", "TopicChoice", "detect_f
            "write_recording"]
 
 
+MEMORY_BUDGET = 1.5e9  # bytes of decoded frames: a minute at 30 fps of 640x480 (3.9 GB) is read at every 3rd frame
+
+
 def open_recording(path: str | Path, topics: TopicChoice | None = None,
                    intrinsics: str | Path | PinholeSpec | Intrinsics | None = None, depth_scale: float | None = None,
                    fps: float | None = None, pair_tolerance_ms: float = 20.0) -> Recording:
@@ -36,7 +39,7 @@ def open_recording(path: str | Path, topics: TopicChoice | None = None,
     fmt = detect_format(path)
     if fmt is InputFormat.PROJECT_MCAP:
         from demo2robot.io.recording import read_recording
-        rec = read_recording(path)
+        rec = read_recording(path, memory_budget=MEMORY_BUDGET)
         if not rec.metadata.device:  # an MCAP of this layout without the "demo2robot" metadata record
             rec.metadata = replace(rec.metadata, device="unknown")
         return rec
