@@ -744,9 +744,10 @@ def execute(
     rec = load_recipe(recipe)
     cal = load_calibration(rec.path(rec.calibration))
     used = sorted({s.arm for s in rec.steps})
-    unknown = [a for a in used if a not in cal.arms]
-    if unknown:
-        raise InputError(rec.path(rec.calibration), f"has no arm {', '.join(unknown)} (the recipe uses it)")
+    wrong = [f"step {s.name!r}: arm {s.arm!r} is not in {rec.path(rec.calibration).name} (it has "
+             f"{', '.join(sorted(cal.arms))})" for s in rec.steps if s.arm not in cal.arms]
+    if wrong:
+        raise InputError(recipe, "; ".join(wrong))
     addresses = parse_arm_addresses(arm_ip, {a: arm_setup(a, cal) for a in used})
     if not dry_run:
         missing = [a for a in used if a not in addresses]

@@ -134,7 +134,18 @@ def _recipe(tmp_path: Path, edit) -> Path:
 
 def test_bad_recipes_fail_cleanly(tmp_path):
     unknown = _recipe(tmp_path, lambda d: d["steps"][0].update(speed="fast"))
-    assert_one_line_error(run_cli("execute", unknown, "--dry-run"), "recipe.yaml", "steps.0.speed", "Extra inputs")
+    assert_one_line_error(run_cli("execute", unknown, "--dry-run"), "recipe.yaml", "step 'pick_heel'.speed: unknown key")
+
+    def misspell(d):  # the mistakes users make, all reported at once, each with its line and its fix
+        d["calibraton"] = d.pop("calibration")
+        d["steps"][0]["gripper_afer"] = d["steps"][0].pop("gripper_after", "close")
+    proc = run_cli("execute", _recipe(tmp_path, misspell), "--dry-run")
+    assert_one_line_error(proc, "calibraton: unknown key (did you mean 'calibration'?)",
+                          "step 'pick_heel'.gripper_afer: unknown key (did you mean 'gripper_after'?)")
+    assert "line " in proc.stderr and "missing" not in proc.stderr  # the misspelling explains the missing key
+    bad_yaml = tmp_path / "indent.yaml"
+    bad_yaml.write_text("task: x\nsteps:\n  - name: a\n - name: b\n")
+    assert_one_line_error(run_cli("execute", bad_yaml, "--dry-run"), "indent.yaml", "not valid YAML (line 4")
     missing = _recipe(tmp_path, lambda d: d.update(demo="/nowhere/demo.mcap"))
     assert_one_line_error(run_cli("execute", missing, "--dry-run"), "demo file", "does not exist")
     assert_one_line_error(run_cli("execute", tmp_path / "none.yaml", "--dry-run"), "no such recipe")
@@ -306,3 +317,74 @@ def test_a_fixed_camera_scan_plans_on_the_object_in_the_world(tmp_path):
     for check in check_keypoints("place_shoes", target, summary["keypoints"]):
         # on the shoe, at its surface in the world (the semantic part from one view is issue 15's work)
         assert check.found_object == check.expected_object and check.distance < 0.005, check
+
+
+def test_a_second_dry_run_reuses_perception_and_matching(tmp_path_factory):
+    """The edit loop: the same recipe again (here unchanged; a move's edit changes no stage input)
+    takes the processed demo, the scan and the maps from the stage cache, and plans the same."""
+    first = dry_run("peel_banana", tmp_path_factory.mktemp("peel_banana"))
+    log = tmp_path_factory.mktemp("again") / "run.mcap"
+    proc = run_cli("execute", ROOT / "recipes" / "peel_banana.yaml", "--dry-run", "--log", log, "--json")
+    assert proc.returncode == 0, proc.stderr
+    for stage in ("demo: reused", "scan: reused", "matching template 0 -> target object 0: reused"):
+        assert stage in proc.stderr, proc.stderr
+    assert json.loads(proc.stdout)["keypoints"] == first["keypoints"]
+
+
+def test_the_stage_cache_misses_on_any_change_of_input_settings_or_code(tmp_path, monkeypatch):
+    from demo2robot.recipes import stage_cache
+    monkeypatch.setenv("DEMO2ROBOT_CACHE", str(tmp_path / "cache"))
+    rec = tmp_path / "r.bin"
+    rec.write_bytes(b"frames")
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"n": len(calls)}
+    assert stage_cache.cached_stage("demo", [rec], "cfg", compute) == ({"n": 1}, False)
+    assert stage_cache.cached_stage("demo", [rec], "cfg", compute) == ({"n": 1}, True)
+    assert stage_cache.cached_stage("demo", [rec], "other cfg", compute)[1] is False
+    rec.write_bytes(b"frames!")
+    assert stage_cache.cached_stage("demo", [rec], "cfg", compute)[1] is False
+    assert stage_cache.cached_stage("match", [np.zeros(3)], "cfg", compute)[1] is False
+    assert stage_cache.cached_stage("match", [np.zeros(3)], "cfg", compute)[1] is True
+    monkeypatch.setattr(stage_cache, "_code_hash", lambda kind: "edited code")
+    assert stage_cache.cached_stage("match", [np.zeros(3)], "cfg", compute)[1] is False
+    monkeypatch.setenv("DEMO2ROBOT_CACHE", "off")
+    assert stage_cache.cached_stage("demo", [rec], "cfg", compute)[1] is False
+
+
+def test_a_recipe_can_name_a_processed_demo_folder_and_a_scanned_mesh(tmp_path_factory):
+    """demo: the folder `demo` wrote, target: the PLY `scan` wrote (its header names its frame): no
+    perception runs, and the plan puts the keypoints where the recordings put them. A mesh without a
+    frame is refused."""
+    from demo2robot.io.meshes import save_mesh
+    from demo2robot.io.recording import read_recording
+    from demo2robot.perception.frames import PerceptionConfig
+    from demo2robot.perception.outputs import write_demo, write_scan
+    from demo2robot.recipes.stage_cache import cached_stage
+    reference = dry_run("peel_banana", tmp_path_factory.mktemp("peel_banana"))  # fills the stage cache
+    tmp = tmp_path_factory.mktemp("processed")
+    demo_rec, target_rec = ROOT / "recordings" / "peel_banana_demo.mcap", ROOT / "recordings" / "peel_banana_target.mcap"
+
+    def not_cached():
+        raise AssertionError("the dry run above keeps this stage")
+    demo, _ = cached_stage("demo", [demo_rec], PerceptionConfig(), not_cached)
+    (scan, _), _ = cached_stage("scan", [target_rec], PerceptionConfig(), not_cached)
+    write_demo(demo, tmp / "demo", read_recording(demo_rec, max_frames=1).intrinsics)
+    write_scan(scan, tmp / "target.ply", all_objects=False)
+    data = yaml.safe_load((ROOT / "recipes" / "peel_banana.yaml").read_text())
+    data.update(demo=str(tmp / "demo"), target=str(tmp / "target.ply"), calibration=str(ROOT / "calib" / "dual_arm.yaml"))
+    recipe = tmp / "recipe.yaml"
+    recipe.write_text(yaml.safe_dump(data))
+    proc = run_cli("execute", recipe, "--dry-run", "--log", tmp / "run.mcap", "--json")
+    assert proc.returncode == 0, proc.stderr
+    assert "the processed demo folder" in proc.stderr and "the target mesh target.ply in frame 'world'" in proc.stderr
+    summary = json.loads(proc.stdout)
+    for a, b in zip(summary["keypoints"], reference["keypoints"]):
+        assert np.linalg.norm(np.subtract(a["position"], b["position"])) < 0.01, (a, b)
+    save_mesh(scan.target, tmp / "bare.ply")  # no frame in its header
+    data["target"] = str(tmp / "bare.ply")
+    recipe.write_text(yaml.safe_dump(data))
+    assert_one_line_error(run_cli("execute", recipe, "--dry-run", "--log", tmp / "run2.mcap"), "bare.ply",
+                          "names no coordinate frame")

@@ -185,17 +185,15 @@ def test_a_camera_frame_scan_reaches_the_world_only_through_the_extrinsic():
     point_cam = np.linalg.solve(T_world_cam, np.append(point_world, 1.0))[:3]
     mesh = Mesh(point_cam[None] + np.zeros((3, 3)), np.array([[0, 1, 2]]))
     scan = Scan("target.mcap", "camera_0", [mesh], [np.eye(4)], point_cam)
-    rec = SimpleNamespace(frames=[SimpleNamespace(arm_pose=None)])
     with pytest.raises(InputError, match="target.mcap: is in frame 'camera_0'.*camera_to_base"):
-        scan_in_world(scan, cal, rec)
+        scan_in_world(scan, cal, None)
     ur = cal.arms["ur5"]
     ur.camera_to_base = Pose.of(np.linalg.inv(ur.base_pose.matrix()) @ T_world_cam)
-    moved = scan_in_world(scan, cal, rec)
+    moved = scan_in_world(scan, cal, None)
     assert moved.frame == "world" and np.allclose(moved.target.vertices[0], point_world, atol=1e-9)
     ur.camera_to_base = None
     T_base_flange = make_T(Rotation.from_euler("z", 40, degrees=True).as_matrix(), [0.3, 0.1, 0.4])
     ur.camera_to_flange = Pose.of(np.linalg.inv(T_base_flange) @ np.linalg.inv(ur.base_pose.matrix()) @ T_world_cam)
-    rec.frames[0].arm_pose = T_base_flange
-    assert np.allclose(scan_in_world(scan, cal, rec).target.vertices[0], point_world, atol=1e-9)
+    assert np.allclose(scan_in_world(scan, cal, T_base_flange).target.vertices[0], point_world, atol=1e-9)
     with pytest.raises(InputError, match="frame 'map'"):
-        scan_in_world(Scan("t.mcap", "map", [mesh], [np.eye(4)], point_cam), cal, rec)
+        scan_in_world(Scan("t.mcap", "map", [mesh], [np.eye(4)], point_cam), cal, T_base_flange)

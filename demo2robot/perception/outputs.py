@@ -64,6 +64,41 @@ def _draw_contacts(demo: Demo, intr: Intrinsics, path: Path) -> None:
     path.write_bytes(buf.tobytes())
 
 
+def read_demo(folder: Path) -> Demo:
+    """A folder `demo` wrote (contacts.json and its templates), as the Demo the executor plans from:
+    a recipe's `demo:` may name it instead of a recording, so that perception is not run again."""
+    from demo2robot.errors import InputError
+    from demo2robot.io.meshes import load_mesh
+    from demo2robot.perception.demo import Contact
+    folder = Path(folder)
+    try:
+        summary = json.loads((folder / "contacts.json").read_text())
+        templates = [load_mesh(folder / t["mesh"]) for t in summary["templates"]]
+        contacts = [Contact(c["id"], c["template"], np.array(c["position"], float), c["vertex"], c["frame_index"],
+                            tuple(c["frames"]), c["confidence"]) for c in summary["contacts"]]
+    except (OSError, KeyError, TypeError, ValueError) as exc:
+        raise InputError(folder, f"is not a processed demo folder (contacts.json and its templates): {exc}") from None
+    return Demo(summary.get("recording", str(folder)), summary["frame"], templates, contacts, [np.eye(4)],
+                np.zeros((1, 1, 3), np.uint8), summary.get("frames_with_hand", 0), summary.get("fused_frames", 0),
+                summary.get("hands", ""))
+
+
+def read_scanned_mesh(path: Path) -> Scan:
+    """A target mesh (a `scan` output, or any mesh) as a one-object Scan. Its frame comes from the PLY
+    header `scan` writes; a mesh without one is refused, since the arms would not know where it is."""
+    from demo2robot.errors import InputError
+    from demo2robot.io.meshes import load_mesh, mesh_frame
+    frame = mesh_frame(path) if Path(path).suffix.lower() == ".ply" else None
+    if frame is None:
+        raise InputError(path, "names no coordinate frame (write it with `demo2robot scan`, whose PLY header "
+                               "says 'comment demo2robot frame NAME'), so the arms would not know where it is")
+    mesh = load_mesh(path)
+    return Scan(str(path), frame, [mesh], [np.eye(4)], mesh.vertices.mean(axis=0))
+
+
+MESH_SUFFIXES = {".ply", ".obj", ".off", ".stl", ".glb", ".gltf"}
+
+
 def write_scan(scan: Scan, out: Path, all_objects: bool) -> list[Path]:
     paths = [save_mesh(scan.target, out, scan.frame)]
     if all_objects:

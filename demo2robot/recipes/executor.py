@@ -21,8 +21,10 @@ from demo2robot.io.formats import open_recording  # any input format: bags and f
 from demo2robot.matching.contact_transfer import CandidateMap, KeypointTransfer, candidate_maps, transfer_contact
 from demo2robot.perception.demo import Demo, process_demo
 from demo2robot.perception.frames import PerceptionConfig
+from demo2robot.perception.outputs import MESH_SUFFIXES, read_demo, read_scanned_mesh
 from demo2robot.perception.scan import Scan, process_scan
 from demo2robot.recipes.frames import scan_in_world
+from demo2robot.recipes.stage_cache import cached_stage
 from demo2robot.recipes.schema import Recipe, Step
 from demo2robot.robot.calibration import Calibration
 from demo2robot.robot.clearance import check_arm_clearance
@@ -107,11 +109,30 @@ def _moved(T: np.ndarray, move) -> np.ndarray:
 def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
     say = progress or (lambda stage: None)
     say("processing the demo")
-    demo = process_demo(open_recording(recipe.path(recipe.demo)), PerceptionConfig())
+    config = PerceptionConfig()
+    demo_path, target_path = recipe.path(recipe.demo), recipe.path(recipe.target)
+    if (demo_path / "contacts.json").is_file():
+        demo = read_demo(demo_path)
+        log.info("demo: the processed demo folder %s (no perception run)", demo_path)
+    else:
+        demo, reused = cached_stage("demo", [demo_path], config, lambda: process_demo(open_recording(demo_path), config))
+        if reused:
+            log.info("demo: reused the processed %s (same recording, settings and code)", demo_path.name)
     say("scanning the target")
-    target_rec = open_recording(recipe.path(recipe.target))
+
+    def scan_target():
+        rec = open_recording(target_path)
+        return process_scan(rec, config), rec.frames[0].arm_pose
+    if target_path.suffix.lower() in MESH_SUFFIXES:
+        scan, first_arm_pose = read_scanned_mesh(target_path), None
+        log.info("scan: the target mesh %s in frame %r (no other objects known: only it is an obstacle)",
+                 target_path.name, scan.frame)
+    else:
+        (scan, first_arm_pose), reused = cached_stage("scan", [target_path], config, scan_target)
+        if reused:
+            log.info("scan: reused the scanned %s (same recording, settings and code)", target_path.name)
     # the arms plan in the calibration's world: a camera-frame scan goes there through the extrinsic
-    scan = scan_in_world(process_scan(target_rec, PerceptionConfig()), cal, target_rec)
+    scan = scan_in_world(scan, cal, first_arm_pose)
     arms = {name: arm_setup(name, cal) for name in sorted({s.arm for s in recipe.steps})}
     workspace = workspace_of(cal)
     state = {name: np.array(a.cal.home) for name, a in arms.items()}
@@ -129,8 +150,13 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
         key = (contact.object, t_index)
         if key not in maps:
             say(f"matching template {contact.object} to target object {t_index}")
-            maps[key] = candidate_maps(prepared, ("template", contact.object), template, ("target", t_index), target,
-                                       recipe.match)
+            inputs = [m for mesh in (template, target) for m in (mesh.vertices, mesh.faces, mesh.vertex_colors)
+                      if m is not None]
+            maps[key], reused = cached_stage("match", inputs, recipe.match, lambda: candidate_maps(
+                prepared, ("template", contact.object), template, ("target", t_index), target, recipe.match))
+            if reused:
+                log.info("matching template %d -> target object %d: reused (same meshes, options and code)",
+                         contact.object, t_index)
             for kind, candidate in maps[key].items():
                 log.info("matched template %d -> target %d with %s features (%s)", contact.object, t_index, kind,
                          candidate.result.features.backbone)

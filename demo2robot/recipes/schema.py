@@ -99,6 +99,7 @@ def load_recipe(path: str | Path) -> Recipe:
     recipe.source = path.resolve()
     for name in ("demo", "target", "calibration"):
         p = recipe.path(getattr(recipe, name))
-        if not p.is_file():
+        # demo and target may be folders (a processed demo, a ROS 2 bag, frames); the calibration is a file
+        if not (p.is_file() or (name != "calibration" and p.is_dir())):
             raise InputError(path, f"{name} file {p} does not exist")
     return recipe

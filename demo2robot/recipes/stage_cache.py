@@ -1,0 +1,81 @@
+"""`execute` keeps each perception stage's result (the processed demo, the scanned target) keyed by
+the content of its inputs, the settings and the code that produced it, so that editing a recipe's
+moves re-plans in seconds instead of re-running perception. Entries live in the operator cache
+(demo2robot/cache.py: $DEMO2ROBOT_CACHE, off disables it)."""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import pickle
+import tempfile
+from pathlib import Path
+from typing import Callable, TypeVar
+
+import numpy as np
+
+from demo2robot.cache import CACHE_VERSION, cache_dir
+
+log = logging.getLogger(__name__)
+T = TypeVar("T")
+PACKAGE = Path(__file__).resolve().parents[1]
+# the code each stage's result depends on: a change there must never be answered from an old entry
+STAGE_CODE = {
+    "demo": ("perception", "io", "geometry"),
+    "scan": ("perception", "io", "geometry"),
+    "match": ("matching", "features", "geometry", "refine", "models"),
+}
+
+
+def _hash_path(h, path: Path) -> None:
+    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    for f in files:
+        h.update(str(f.relative_to(path) if path.is_dir() else f.name).encode())
+        with open(f, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+
+
+def _code_hash(kind: str) -> str:
+    h = hashlib.sha256()
+    for part in STAGE_CODE[kind]:
+        _hash_path(h, PACKAGE / part)
+    return h.hexdigest()
+
+
+def stage_key(kind: str, inputs: list, settings: object) -> str:
+    """Inputs: files or folders (their bytes), or arrays (dtype, shape and bytes)."""
+    h = hashlib.sha256(f"{CACHE_VERSION}/{kind}/{_code_hash(kind)}/{settings!r}".encode())
+    for item in inputs:
+        if isinstance(item, (str, Path)):
+            _hash_path(h, Path(item))
+        else:
+            a = np.ascontiguousarray(item)
+            h.update(str((a.dtype.str, a.shape)).encode())
+            h.update(a.tobytes())
+    return h.hexdigest()[:32]
+
+
+def cached_stage(kind: str, inputs: list, settings: object, compute: Callable[[], T]) -> tuple[T, bool]:
+    """(result, whether it came from the cache). A corrupt or unreadable entry is recomputed."""
+    root = cache_dir()
+    if root is None:
+        return compute(), False
+    path = root / "stages" / kind / f"{stage_key(kind, inputs, settings)}.pkl"
+    if path.exists():
+        try:
+            with open(path, "rb") as fh:
+                return pickle.load(fh), True
+        except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError):
+            pass
+    value = compute()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            pickle.dump(value, fh, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)  # readers never see a half-written entry
+    except (OSError, pickle.PicklingError, TypeError, AttributeError):
+        log.info("could not keep the %s stage in the cache (%s)", kind, root)
+    return value, False
