@@ -337,7 +337,22 @@ def _csv(value: Optional[str]) -> list[str] | None:
 
 @contextmanager
 def counter_progress(description: str) -> Iterator:
-    """A spinner with a running label, for loops whose length is not worth computing up front."""
+    """A spinner with a running label, for loops whose length is not worth computing up front. Off a
+    terminal (a log file, CI) a spinner shows nothing: there, after 10 s (a quick error stays one
+    line), a `demo2robot: progress:` line per new stage, at most every 5 s."""
+    if not err.is_terminal:
+        start = time.perf_counter()
+        last = {"stage": None, "t": 0.0}
+
+        def line(label: str) -> None:
+            now = time.perf_counter()
+            stage = label.split(" ")[0]
+            if now - start >= 10.0 and (stage != last["stage"] or now - last["t"] >= 5.0) and now - last["t"] >= 1.0:
+                err.print(f"demo2robot: progress: {description}: {label} ({now - start:.0f} s)", markup=False,
+                          highlight=False)
+                last.update(stage=stage, t=now)
+        yield line
+        return
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(), console=err, transient=True) as bar:
         task = bar.add_task(description, total=None)
         yield lambda label: bar.update(task, description=f"{description}: {label}")
@@ -441,7 +456,8 @@ def bench(
                 raise InputError(root, str(exc)) from None
         else:
             raise InputError(None, f"--suite must be synthetic or densecorr3d (got '{suite}')")
-    wide = Console(stderr=True, width=max(err.width, 40 + 22 * len(chosen)))  # never wrap the table's cells
+    # results on stdout (`bench > results.txt` keeps them), progress and logs on stderr
+    wide = Console(width=max(err.width, 40 + 22 * len(chosen)))  # never wrap the table's cells
     wide.print(rich_table(result))
     err.print(f"{time.perf_counter() - t0:.0f} s in all")
     if json_out:
@@ -714,6 +730,8 @@ def scan(
     with _stages("scan") as report:
         result = process_scan(rec, config, report, picked)
     paths = write_scan(result, out, all_objects)
+    from demo2robot.viz.scan import render_scan
+    paths.append(render_scan(result, out.with_suffix(".png")))
     _print_perception_summary(result.report, [result.target], [], "target")
     typer.echo(f"target: {result.target.n_vertices} vertices in frame {result.frame!r} -> "
                f"{', '.join(map(str, paths))} ({len(result.objects)} object(s), {time.perf_counter() - t0:.1f} s)")

@@ -143,3 +143,25 @@ def test_a_missing_open3d_says_which_extra_to_install(monkeypatch, capsys):
     with pytest.raises(SystemExit) as info:
         cli.main()
     assert info.value.code == 2 and "demo2robot[open3d-cpu]" in capsys.readouterr().err
+
+
+def test_progress_off_a_terminal_is_a_line_per_stage_after_10_s(monkeypatch):
+    """A spinner shows nothing in a log file: there progress is printed as lines, a new stage at most
+    every second and a long one every 5 s; nothing in the first 10 s (a quick error stays one line)."""
+    import io
+
+    from rich.console import Console
+
+    from demo2robot import cli
+    out = io.StringIO()
+    monkeypatch.setattr(cli, "err", Console(file=out))  # not a terminal
+    now = {"t": 0.0}
+    monkeypatch.setattr(cli.time, "perf_counter", lambda: now["t"])
+    with cli.counter_progress("demo") as report:
+        for t, label in ((1, "segmenting 1/9"), (11, "segmenting 2/9"), (12, "segmenting 3/9"), (17, "segmenting 9/9"),
+                         (17.5, "odometry 1/1"), (19, "fusion 1/1")):
+            now["t"] = t
+            report(label)
+    assert out.getvalue().splitlines() == ["demo2robot: progress: demo: segmenting 2/9 (11 s)",
+                                           "demo2robot: progress: demo: segmenting 9/9 (17 s)",
+                                           "demo2robot: progress: demo: fusion 1/1 (19 s)"]

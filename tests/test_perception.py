@@ -94,6 +94,9 @@ def test_scan_uses_tf_poses_and_meets_the_goal(tmp_path):
     assert "frame 'world'" in proc.stdout
     err = _chamfer(load_mesh(tmp_path / "target.ply"), TARGET, "world")
     assert err.chamfer < 0.003
+    from demo2robot.io.meshes import mesh_frame
+    assert mesh_frame(tmp_path / "target.ply") == "world"  # the mesh says where it is
+    assert (tmp_path / "target.png").read_bytes()[:4] == b"\x89PNG"  # the picture of what was scanned
 
 
 def test_scan_without_tf_falls_back_to_odometry(tmp_path):

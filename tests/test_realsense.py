@@ -31,7 +31,8 @@ def record(monkeypatch, capsys, devices, *args):
     except SystemExit as exc:
         code = exc.code or 0
     out = capsys.readouterr()
-    lines = [ln for ln in out.err.splitlines() if ln.strip() and not ln.startswith("demo2robot: INFO:")]
+    lines = [ln for ln in out.err.splitlines() if ln.strip()
+             and not ln.startswith(("demo2robot: INFO:", "demo2robot: progress:"))]
     return code, out.out, lines, mod, out.err
 
 

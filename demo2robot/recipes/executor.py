@@ -158,12 +158,16 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
                 log.info("matching template %d -> target object %d: reused (same meshes, options and code)",
                          contact.object, t_index)
             for kind, candidate in maps[key].items():
-                log.info("matched template %d -> target %d with %s features (%s)", contact.object, t_index, kind,
-                         candidate.result.features.backbone)
+                backbone = candidate.result.features.backbone
+                log.info("matched template %d -> target %d with %s features%s", contact.object, t_index, kind,
+                         f" ({backbone} backbone)" if backbone else "")
         choice = transfer_contact(maps[key], template, target, contact, recipe.match)
-        log.info("step %s: keypoint moved with the %s map (local distortion %s; agreement with the %s map %s)",
-                 step.name, choice.features, ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items()),
-                 recipe.match.features, ", ".join(f"{k} {v:.2f}" for k, v in choice.agreement.items()))
+        # the primary map's agreement with itself is 1 by definition: only the alternatives' are news
+        others = {k: v for k, v in choice.agreement.items() if k != recipe.match.features}
+        log.info("step %s: keypoint moved with the %s map (local distortion %s%s)", step.name, choice.features,
+                 ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items()),
+                 f"; agreement with the {recipe.match.features} map: " + ", ".join(f"{k} {v:.2f}" for k, v in others.items())
+                 if others else "")
         keypoint = target.vertices[choice.vertex]
         setup = arms[step.arm]
         say(f"planning {step.name}")

@@ -9,6 +9,7 @@ frame at its stamp, registered to it: 255 where the hand is the nearest surface,
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -90,7 +91,13 @@ def record_sim(out: str | Path, config: SimConfig, should_stop: Callable[[], boo
     scene = TaskScene(task, config.role, seed=config.seed, conditions=cond)
     intr = Intrinsics.pinhole(config.width, config.height, config.focal)
     states = scene.timeline(config.scan_frames, config.fps, intrinsics=intr)
-    if config.max_frames is not None:
+    if config.max_frames is not None and config.max_frames < len(states):
+        first_hand = next((k for k, st in enumerate(states) if st.hand is not None), None)
+        lost = "" if first_hand is None or first_hand < config.max_frames else \
+            f"; the hand first appears in frame {first_hand}, so this recording has none"
+        logging.getLogger(__name__).warning(
+            "%d frames keep only part of the scripted %s %s scene, which needs %d frames%s", config.max_frames,
+            config.scene, config.role, len(states), lost)
         states = states[:config.max_frames]
     if config.camera_tf is None:
         with_tf = config.role == "target" and not cond.fixed_camera

@@ -63,7 +63,10 @@ def render_correspondence(
         draw_points(ax_t, tgt_v[source_to_target[kp]], marks, labels=labels)
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
+    fig.text(0.5, 0.01, "colours: the source's position in its own principal frame (long axis -> red, second -> "
+             "green, third -> blue); each target vertex takes the colour of the source point the map sends it to. "
+             "Both meshes in their own canonical pose; numbered dots: keypoints.", ha="center", fontsize=7, wrap=True)
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     return save_figure(fig, path)
 
 
