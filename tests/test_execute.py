@@ -219,7 +219,7 @@ def test_a_collision_on_the_way_tries_detours_then_other_ik_branches(monkeypatch
         raise PlanRejected("plan refused: approach needs a 180 deg joint jump")  # not a collision: no detour
     tried.clear()
     monkeypatch.setattr(executor, "_motion", lambda *a, **k: (tried.append(1), never())[1])
-    with pytest.raises(PlanRejected, match="other grasps failed"):
+    with pytest.raises(PlanRejected, match="all 8 grasp candidates failed: 8 x approach needs a # deg joint jump"):
         executor._plan_step(step, setup, None, None, np.array([0.4, 0.0, 0.1]), SimpleNamespace(table_z=0.0), None, 0, 0.0)
     assert len(tried) == 8  # one try per roll
 

@@ -244,7 +244,23 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
                 reasons.append(str(exc))
                 if not isinstance(exc, CollisionRejected):  # only a collision can be detoured around
                     break
-    raise PlanRejected(reasons[0] + (f" (and {len(reasons) - 1} other grasps failed)" if len(reasons) > 1 else ""))
+    raise PlanRejected(reasons[0] + (f"; all {len(candidates)} grasp candidates failed: {failure_summary(reasons)}"
+                                     if len(reasons) > 1 else ""))
+
+
+def failure_summary(reasons: list[str]) -> str:
+    """Why the candidates failed, counted by kind ("5 x no IK solution for moves[1], 3 x collision of
+    the forearm with the table"): the numbers in each reason differ, its words say what failed."""
+    import re
+    from collections import Counter
+    kinds = Counter()
+    for r in reasons:
+        text = r.split(": ", 2)[-1] if r.startswith("plan refused") else r
+        # values become #, but moves[k] keeps its index: it says which move
+        text = "".join(part if re.fullmatch(r"\[\d+\]", part) else re.sub(r"-?\d+(\.\d+)?", "#", part)
+                       for part in re.split(r"(\[\d+\])", text))
+        kinds[re.sub(r"\s+", " ", text).strip()] += 1
+    return ", ".join(f"{n} x {kind}" for kind, n in kinds.most_common())
 
 
 def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, grasp: Grasp | None,
@@ -273,9 +289,10 @@ def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, gra
     line(q_line)
     names = [step.name]
     T_last = T_goal
-    for move in step.moves:
+    for k, move in enumerate(step.moves):
         T_next = _moved(T_goal, move)
-        line(ik_chain(setup, waypoints[-1], interpolate(T_last, T_next, APPROACH_SAMPLES), step.name, "move"))
+        what = f"moves[{k}] (offset {list(move.offset)} m in the {move.frame} frame)"
+        line(ik_chain(setup, waypoints[-1], interpolate(T_last, T_next, APPROACH_SAMPLES), step.name, what))
         T_last = T_next
     release_index = len(waypoints) - 1  # the fingers open here, before the retreat
     if step.retreat > 0:
