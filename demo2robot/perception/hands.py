@@ -151,6 +151,8 @@ def detect_hands(colors: list[np.ndarray], depths: list[np.ndarray], above: list
         found.append(model.detect(c) if model is not None else [])
         if progress:
             progress(k + 1, len(colors))
+    if hasattr(model, "close"):
+        model.close()  # MediaPipe's graph holds threads and buffers until closed
     seeds = [landmark_mask(h, shape) if h else (np.zeros(shape, bool), 0.0) for h in found]
     seed_px = [s & (d > 0) for (s, _), d in zip(seeds, depths)]
     n_seed = sum(int(s.sum()) for s in seed_px)
