@@ -27,6 +27,11 @@ def render_plan(plan, path: str | Path) -> Path:
             setter(c - half, c + half)
         kp = np.array([sp.keypoint for sp in plan.steps])
         draw_points(ax, kp, "red", 50, [sp.step.name for sp in plan.steps])
+        for sp in plan.steps:  # the TCP's path: pre-grasp -> grasp -> each move (dashed), as the recipe says
+            tcp = [sp.tcp_goal[:3, 3] - sp.step.pregrasp * sp.tcp_goal[:3, 2], sp.tcp_goal[:3, 3]]
+            tcp = np.array(tcp + [_moved(sp.tcp_goal, move)[:3, 3] for move in sp.step.moves])
+            ax.plot(*tcp.T, color="black", linestyle="--", linewidth=1, zorder=11)
+            ax.scatter(*tcp[2:].T, color="black", s=12, zorder=12)
         for sp in plan.steps:  # grasp frame: closing axis red, approach blue, drawn 4 cm long
             o, R = sp.tcp_goal[:3, 3], sp.tcp_goal[:3, :3]
             for axis, color in ((0, "tab:red"), (2, "tab:blue")):
@@ -34,4 +39,12 @@ def render_plan(plan, path: str | Path) -> Path:
                 end = o if axis == 2 else o + 0.02 * R[:, 0]
                 ax.plot(*np.stack([start, end]).T, color=color, linewidth=2, zorder=12)
         ax.set_title(f"{plan.recipe.task}: keypoints and grasps" if col == 0 else "from above", fontsize=9)
+    fig.text(0.5, 0.02, "red dots: transferred keypoints (step names); at each grasp: blue = approach (4 cm), "
+             "red = closing axis; dashed black: the TCP from the pre-grasp to the grasp, then through the "
+             "recipe's moves (black dots)", ha="center", fontsize=7, wrap=True)
     return save_figure(fig, path)
+
+
+def _moved(T_goal: np.ndarray, move) -> np.ndarray:
+    from demo2robot.recipes.executor import _moved as moved  # the executor's own rule for a move's pose
+    return moved(T_goal, move)
