@@ -13,6 +13,7 @@ from demo2robot.geometry.mesh import Mesh
 from demo2robot.io.recording import Recording
 from demo2robot.perception.frames import PerceptionConfig, analyse_frames, camera_poses
 from demo2robot.perception.fusion import fuse_objects
+from demo2robot.perception.report import PerceptionReport, scene_report
 
 
 @dataclass
@@ -22,7 +23,7 @@ class Scan:
     objects: list[Mesh]  # every fused object, the target first
     camera_poses: list[np.ndarray]
     fixation: np.ndarray  # the point the camera kept looking at
-    report: object = None  # demo.PerceptionReport: camera, table, objects kept and left out
+    report: PerceptionReport | None = None  # camera, table, objects kept and left out
 
     @property
     def target(self) -> Mesh:
@@ -67,7 +68,6 @@ def process_scan(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
                  pick: tuple[float, float] | None = None) -> Scan:
     """`pick`: the target is the object under this pixel of the first frame (else the camera's fixation
     point, or from a single viewpoint the image centre)."""
-    from demo2robot.perception.demo import scene_report
     from demo2robot.perception.fusion import RegionVerdict
     say = progress or (lambda stage, k, n: None)
     analysis = analyse_frames(rec, config, lambda k, n: say("segmenting", k, n))

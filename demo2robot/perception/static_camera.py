@@ -56,13 +56,12 @@ def detect_static(colors: list[np.ndarray], depths: list[np.ndarray], config: St
 def background_depth(depths: list[np.ndarray]) -> np.ndarray:
     """Per-pixel far-most valid depth over the frames given (the scene behind anything passing in front);
     the median of the valid readings where a pixel has several, against flicker."""
+    import warnings
     stack = np.stack(depths).astype(np.float32)
     stack[stack <= 0] = np.nan
-    with np.errstate(all="ignore"):
-        import warnings
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)
-            bg = np.nanmedian(stack, axis=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a pixel never seen: "All-NaN slice"
+        bg = np.nanmedian(stack, axis=0)
     return np.nan_to_num(bg, nan=0.0)
 
 

@@ -10,6 +10,7 @@ tolerance for "on the table" comes from the measured residuals, never below the 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -53,7 +54,16 @@ class TableModel:
         h = self.heights(depth, intr)
         return (depth > 0) & (depth < max_depth) & (h > self.tolerance_at(depth)) & (h < max_height)
 
+    @cached_property
+    def _surface(self) -> np.ndarray:
+        return self.surface_uncached()
+
     def surface(self) -> np.ndarray:
+        """(H, W) surface height above the plane at every pixel; computed once per model (a fixed
+        camera's one table serves every frame)."""
+        return self._surface
+
+    def surface_uncached(self) -> np.ndarray:
         """(H, W) surface height above the plane at every pixel (bilinear in the grid)."""
         w, h = self.image_size
         gy, gx = self.grid.shape[0] - 1, self.grid.shape[1] - 1

@@ -5,6 +5,7 @@ moves re-plans in seconds instead of re-running perception. Entries live in the 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -37,6 +38,7 @@ def _hash_path(h, path: Path) -> None:
                 h.update(block)
 
 
+@functools.lru_cache(maxsize=None)  # the source does not change while a process runs
 def _code_hash(kind: str) -> str:
     h = hashlib.sha256()
     for part in STAGE_CODE[kind]:
