@@ -13,7 +13,7 @@ it finds the touched object and the contact or says it could not.
 Pictures: contacts.png of the real sequence and a mask overlay, in outputs/bench_real/ (ignored by
 git: DexYCB's terms keep its frames, and pictures made of them, out of the repository).
 
-Run: .venv/bin/python benchmarks/bench_real_perception.py [--skip-conditions] [--seeds N]
+Run: .venv/bin/python benchmarks/bench_real_perception.py [--skip-conditions] [--seeds N] [--first-seed K]
 """
 
 from __future__ import annotations
@@ -118,17 +118,17 @@ def overlay(rec, out: Path, frames=(0, 40, 60, 73)) -> None:
     out.write_bytes(buf.tobytes())
 
 
-def conditions(tmp: Path, seeds: int) -> None:
+def conditions(tmp: Path, seeds: int, first_seed: int = 0) -> None:
     from demo2robot.evaluation.perception import contact_errors
     from demo2robot.io.recording import read_ground_truth, read_recording
     from demo2robot.simulation.conditions import record_condition
-    print(f"\n## Conditions (banana, seeds 0-{seeds - 1})\n")
+    print(f"\n## Conditions (banana, seeds {first_seed}-{first_seed + seeds - 1})\n")
     print("| preset | camera | verdicts | contact error mm | notes |")
     print("|---|---|---|---|---|")
     totals = {"good": 0, "said": 0, "wrong": 0}
     for name, overrides in CONDITIONS:
         verdicts, errors, notes = [], [], set()
-        for seed in range(seeds):
+        for seed in range(first_seed, first_seed + seeds):
             path = tmp / f"{name}_{'fixed' if overrides else 'own'}_{seed}.mcap"
             record_condition(path, name, scene="banana", seed=seed, hand_mask=False, **overrides)
             rec, gt = read_recording(path), read_ground_truth(path)
@@ -156,11 +156,13 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-conditions", action="store_true")
     ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--first-seed", type=int, default=0,
+                    help="0-1: the validation seeds the settings were chosen on; 2-3: the test split, scored once")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         speed(Path(tmp))
         if not args.skip_conditions:
-            conditions(Path(tmp), args.seeds)
+            conditions(Path(tmp), args.seeds, args.first_seed)
 
 
 if __name__ == "__main__":
