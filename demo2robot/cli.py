@@ -396,12 +396,13 @@ def synthetic_root(seed: int, instances: int, held_out_instances: int) -> Path:
 
 @app.command()
 def bench(
-    suite: str = typer.Option("synthetic", help="synthetic | densecorr3d (ignored with --pairs)"),
+    suite: str = typer.Option("synthetic", help="synthetic | densecorr3d (ignored with --pairs) | tasks (the six "
+                                                "recipes end to end in physics, fresh targets)"),
     root: Optional[Path] = typer.Option(None, help="dataset root for --suite densecorr3d (or a synthetic set)"),
     pairs: Optional[Path] = typer.Option(None, help="pair list: 'source target source_gt target_gt [name]' per line"),
     quick: bool = typer.Option(False, help="4 categories (1 held out), 4 test instances each"),
     categories: Optional[str] = typer.Option(None, help="comma-separated categories to run"),
-    methods: str = typer.Option("demo2robot,pyfm,nn,hungarian", help="comma-separated: demo2robot, pyfm, nn, hungarian, or any --ablation row by name"),
+    methods: Optional[str] = typer.Option(None, help="comma-separated: demo2robot, pyfm, nn, hungarian, or any --ablation row by name [default: all four; pyfm when pyFM is installed]"),
     ablation: bool = typer.Option(False, help="also run the ablations (fmap terms, refiner, upsampling, features)"),
     features: str = typer.Option("auto", help=FEATURES_HELP),
     weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder"),
@@ -411,10 +412,15 @@ def bench(
     json_out: Optional[Path] = typer.Option(None, "--json", help="write the report as JSON"),
     markdown_out: Optional[Path] = typer.Option(None, "--markdown", help="write the table as Markdown"),
     plot: Optional[Path] = typer.Option(None, help="write accuracy-vs-threshold curves (.png)"),
-    seed: int = typer.Option(0, help="synthetic dataset seed"),
+    seed: int = typer.Option(0, help="synthetic dataset seed (tasks: the trials' seed)"),
     instances: int = typer.Option(8, help="synthetic instances per category"),
+    trials: Optional[int] = typer.Option(None, help="tasks: trials per task (default 10; 3 with --quick)"),
+    tasks: Optional[str] = typer.Option(None, help="tasks: comma-separated task names (default: all six)"),
 ) -> None:
-    """Score correspondence methods on a suite: Err and AUC per category, All, Held-out."""
+    """Score correspondence methods on a suite: Err and AUC per category, All, Held-out. With --suite
+    tasks: the simulated task success rate per task, with each failure put down to a stage."""
+    if suite == "tasks" and pairs is None:
+        return _bench_tasks(tasks, trials or (3 if quick else 10), seed, json_out, markdown_out)
     from demo2robot.datasets.densecorr3d import DenseCorr3D
     from demo2robot.datasets.synthetic.generate import generate_dataset
     from demo2robot.evaluation.bench import QUICK_CATEGORIES, QUICK_INSTANCES, run_dataset, run_pairs
@@ -424,6 +430,12 @@ def bench(
     from demo2robot.matching.matcher import MatchConfig
     from demo2robot.viz.curves import plot_accuracy_curves
 
+    from demo2robot.evaluation.methods import pyfm_installed
+    if methods is None:
+        methods = "demo2robot,pyfm,nn,hungarian" if pyfm_installed() else "demo2robot,nn,hungarian"
+        if not pyfm_installed():
+            err.print("demo2robot: warning: pyFM is not installed, so the pyfm peer is left out "
+                      "(pip install -e '.[bench]' adds it)", markup=False)
     fc = feature_config(features, weights, checkpoint, no_refiner, upsample, 5, 384, "base")
     config = MatchConfig(vertices=None if pairs is None else 2000, features=fc)
     try:
@@ -466,6 +478,33 @@ def bench(
         typer.echo(f"markdown: {write_text(markdown_out, markdown(result))}")
     if plot:
         typer.echo(f"plot: {plot_accuracy_curves(result.curves, AUC_THRESHOLDS, plot, result.report.suite)}")
+
+
+def _bench_tasks(tasks: Optional[str], trials: int, seed: int, json_out: Optional[Path],
+                 markdown_out: Optional[Path]) -> None:
+    from demo2robot.evaluation.report import write_text
+    from demo2robot.evaluation.tasks_bench import markdown, rich_table, run_suite, write_report
+    from demo2robot.simulation.tasks import TASKS
+    names = _csv(tasks) or list(TASKS)
+    unknown = [n for n in names if n not in TASKS]
+    if unknown:
+        raise InputError(None, f"--tasks: unknown task {unknown[0]!r} (known: {', '.join(TASKS)})")
+    if trials < 1:
+        raise InputError(None, "--trials must be at least 1")
+    for path, suffix in ((json_out, ".json"), (markdown_out, ".md")):
+        if path is not None:
+            _check_output(path, suffix)
+    t0 = time.perf_counter()
+    with counter_progress("bench --suite tasks") as report:
+        suite = run_suite(names, trials, seed, report)
+    data = suite.report()
+    data["seconds"] = round(time.perf_counter() - t0, 1)
+    Console(width=max(err.width, 110)).print(rich_table(data))
+    err.print(f"{data['seconds']:.0f} s in all; physics stepped at {data['overall']['physics_realtime_factor']}x real time")
+    if json_out:
+        typer.echo(f"json: {write_report(data, json_out)}")
+    if markdown_out:
+        typer.echo(f"markdown: {write_text(markdown_out, markdown(data))}")
 
 
 @app.command()
@@ -744,12 +783,17 @@ ARM_HELP = "NAME=ADDRESS of a real arm: a UR's IP, the A1's ROS 2 domain (a1=ros
 def execute(
     recipe: Path = typer.Argument(..., help="task recipe (recipes/*.yaml)"),
     dry_run: bool = typer.Option(False, "--dry-run", help="simulated arms; nothing moves"),
+    sim: Optional[str] = typer.Option(None, "--sim", metavar="physics",
+                                      help="physics: stream the commands into a MuJoCo scene and check the "
+                                           "recipe's success criteria (nothing real moves)"),
     arm_ip: list[str] = typer.Option([], "--arm", "--arm-ip", help=ARM_HELP + " (each arm the recipe uses)"),
     yes: bool = typer.Option(False, "--yes", help="do not ask before moving real arms"),
     log: Optional[Path] = typer.Option(None, "--log", help="run log (.mcap); default outputs/<task>/run.mcap"),
     as_json: bool = typer.Option(False, "--json", help="print the run summary as JSON"),
 ) -> None:
-    """The whole workflow: demo -> scan -> match -> keypoints -> grasps -> IK -> plan -> check -> stream."""
+    """The whole workflow: demo -> scan -> match -> keypoints -> grasps -> IK -> plan -> check -> stream.
+
+    Exit code 3: the run stopped after motion began, or (--sim physics) a success criterion failed."""
     from demo2robot.recipes.executor import plan_recipe
     from demo2robot.recipes.run import RunAborted, execute_plan, prepare_run, summary
     from demo2robot.recipes.schema import load_recipe
@@ -759,6 +803,10 @@ def execute(
     from demo2robot.viz.execution import render_plan
     from demo2robot.viz.foxglove_layout import write_run_layout
 
+    if sim not in (None, "physics"):
+        raise InputError(None, f"--sim must be 'physics' (got {sim!r}; --dry-run is the kinematic check)")
+    if sim and arm_ip:
+        raise InputError(None, "--sim physics moves no real arm: drop --arm")
     rec = load_recipe(recipe)
     cal = load_calibration(rec.path(rec.calibration))
     used = sorted({s.arm for s in rec.steps})
@@ -767,6 +815,8 @@ def execute(
     if wrong:
         raise InputError(recipe, "; ".join(wrong))
     addresses = parse_arm_addresses(arm_ip, {a: arm_setup(a, cal) for a in used})
+    if sim:
+        return _execute_physics(rec, cal, log, as_json)
     if not dry_run:
         missing = [a for a in used if a not in addresses]
         if missing:
@@ -809,6 +859,49 @@ def execute(
                               f"of its velocity limit" for n, r in reports.items())
         typer.echo(f"{rec.task}: {'dry run' if dry_run else 'executed'} in {time.perf_counter() - t0:.1f} s; "
                    f"{arms_text}; log {log} (Foxglove layout {layout}), picture {picture}")
+
+
+def _execute_physics(rec, cal, log: Optional[Path], as_json: bool) -> None:
+    from demo2robot.physics.run import run_physics
+    from demo2robot.recipes.executor import plan_recipe
+    from demo2robot.recipes.run import summary
+    from demo2robot.viz.foxglove_layout import write_run_layout
+    if not rec.success:
+        err.print(f"demo2robot: warning: {rec.source.name} has no success: block; the physics run checks only "
+                  "that the arms get through it", markup=False)
+    log = log or Path("outputs") / rec.task / "physics.mcap"
+    if log.suffix.lower() != ".mcap":
+        raise InputError(log, "run log must end in .mcap")
+    from demo2robot.physics.run import check_names, ground_truth_objects
+    truth = ground_truth_objects(rec.path(rec.target), rec)
+    if truth is not None:  # before the long stages: a misnamed object or part fails at once
+        check_names(rec, truth)
+    t0 = time.perf_counter()
+    with counter_progress("execute --sim physics") as report:
+        plan = plan_recipe(rec, cal, report)
+        report("physics")
+        outcome = run_physics(plan, cal, rec.path(rec.target), log, start_ns=time.time_ns(),
+                              strip=log.with_name(log.stem + "_strip.png"))
+    layout = write_run_layout(log.with_suffix(".layout.json"), {n: a.robot.nq for n, a in plan.arms.items()},
+                              plan.scan.frame)
+    data = summary(plan, {}, log)
+    data.pop("arms")
+    data["layout"], data["physics"] = str(layout), outcome.as_dict()
+    if as_json:
+        typer.echo(json.dumps(data, indent=2))
+    else:
+        lines = [f"{rec.task}: physics run ({outcome.source}) {'SUCCEEDED' if outcome.success else 'FAILED'} in "
+                 f"{time.perf_counter() - t0:.1f} s ({outcome.sim_seconds:.1f} s simulated, "
+                 f"{outcome.realtime_factor:.0f}x real time)"]
+        if outcome.aborted:
+            lines.append(f"  stopped: {outcome.aborted}")
+        for r in outcome.results:
+            mark = {True: "ok  ", False: "FAIL", None: "n/a "}[r.ok]
+            lines.append(f"  {mark} {r.criterion}: {r.detail}")
+        lines.append(f"  log {log} (Foxglove layout {layout})" + (f", pictures {outcome.picture}" if outcome.picture else ""))
+        typer.echo("\n".join(lines))
+    if not outcome.success:
+        sys.exit(3)
 
 
 def _print_states(start) -> None:

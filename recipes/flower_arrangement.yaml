@@ -18,3 +18,8 @@ steps:
       - {offset: [0.18, 0.12, 0.12]}      # down into it
     release: true
     retreat: 0.08
+# Checked by `execute --sim physics`. No vase is modelled: the flower must come up by its stem, be
+# carried over to where the vase stands and be let go there (it then lies on the table below).
+success:
+  - lifted: {object: flower, by: 0.15, arm: ur5}
+  - placed: {object: flower, offset: [0.18, 0.12], tolerance: 0.03, when: release}

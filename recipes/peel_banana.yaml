@@ -24,3 +24,11 @@ steps:
       - {offset: [0.0, 0.0, 0.06], rotate_deg: 20}  # and pull it back over the top with a twist
     release: true
     retreat: 0.06
+# Checked by `execute --sim physics`. A rigid body cannot be peeled: the physics scene welds the stem
+# end on and lets it tear off past 15 N (a banana stem snaps at about 10-20 N); the peel counts when
+# the UR5 pulls the stem 4 cm away while the A1 keeps the banana's body through the whole pull.
+physics:
+  tear: [{object: banana, parts: [stem, stem_end], force: 15.0}]
+success:
+  - held_by: {arm: a1, object: banana, through: [peel]}
+  - moved_part: {object: banana, part: stem, by: 0.04, during: peel}

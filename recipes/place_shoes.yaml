@@ -18,3 +18,7 @@ steps:
       - {offset: [-0.06, -0.06, 0.005]}   # set down (5 mm above where it was lifted)
     release: true
     retreat: 0.08
+# Checked by `execute --sim physics`: the shoe comes up by the heel and is set down 8.5 cm away.
+success:
+  - lifted: {object: shoe, by: 0.08, arm: ur5}
+  - placed: {object: shoe, offset: [-0.06, -0.06], tolerance: 0.03}

@@ -33,3 +33,8 @@ steps:
     pregrasp: 0.05
     gripper_after: keep
     retreat: 0.05
+# Checked by `execute --sim physics`: the pen stays in the fingers and its surface reaches both parts.
+success:
+  - held_by: {arm: ur5, object: pen, through: [poke_back, poke_tip]}
+  - touched_part: {object: pointed, part: back_end, tool: pen, within: 0.01, during: poke_back}
+  - touched_part: {object: pointed, part: tip, tool: pen, within: 0.01, during: poke_tip}

@@ -29,3 +29,10 @@ steps:
     moves:
       - {offset: [0, 0, 0.15]}            # pull it out, straight up
     release: false
+# Checked by `execute --sim physics`. The carrot lies on the table (no soil is modelled): pulling it out
+# is lifting it 12 cm by its leaves; the kettle is lifted by its handle, tipped and set back down.
+success:
+  - lifted: {object: kettle, by: 0.08, arm: ur5}
+  - placed: {object: kettle, offset: [0.0, 0.0], tolerance: 0.03}
+  - moved_part: {object: carrot, part: leaves, by: 0.12, during: pull}
+  - held_by: {arm: ur5, object: carrot, through: [pull], fraction: 0.6}

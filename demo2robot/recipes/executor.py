@@ -221,7 +221,9 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
         if not grasps:
             raise PlanRejected(f"plan refused: step {step.name!r}: no force-closure grasp near the keypoint "
                                f"{np.round(keypoint, 3).tolist()} m")
-        candidates = [(g.pose, g) for g in grasps]
+        # a parallel-jaw grasp is the same grasp turned half a turn about its approach: the twin may
+        # keep the wrist (and the IK branch) where the arm is
+        candidates = [(T, g) for g in grasps for T in (g.pose, _rolled(g.pose, 180.0))]
     else:  # poke: the held tool's tip at the keypoint, coming along the approach
         a = approach / np.linalg.norm(approach)
         T = _pose_from_approach(keypoint - a * step.tool_length, a)

@@ -133,13 +133,15 @@ class _Runner:
 
 
 def execute_plan(plan: Plan, arms: dict, log_path: Path | None, start: RunStart | None = None,
-                 start_ns: int = 0) -> dict[str, ArmReport]:
+                 start_ns: int = 0, on_close=None) -> dict[str, ArmReport]:
     """Enable the arms, move them to the start, stream every step on its arm (in order). The log holds
-    the scene, keypoints, grasps, commands and gripper widths."""
+    the scene, keypoints, grasps, commands and gripper widths; `on_close(log, error)` may add to it
+    before it is closed (error: what stopped the run, or None)."""
     log = RunLogWriter(log_path, {"task": plan.recipe.task, "recipe": str(plan.recipe.source or ""),
                                   "frame": plan.scan.frame}) if log_path else None
     run = _Runner(plan, arms, log)
     moves = start.moves if start else {}
+    error = None
     try:
         if log:
             _log_scene(log, plan, start_ns)
@@ -152,6 +154,7 @@ def execute_plan(plan: Plan, arms: dict, log_path: Path | None, start: RunStart 
         for sp in plan.steps:
             _run_step(run, sp, t_ns)
     except BaseException as exc:  # an abort, a driver error or Ctrl-C: every arm stops, nothing more is sent
+        error = exc
         for arm in arms.values():
             try:
                 arm.stop()
@@ -163,7 +166,11 @@ def execute_plan(plan: Plan, arms: dict, log_path: Path | None, start: RunStart 
         raise RunAborted(f"arm {name}, step {step!r}{'' if t is None else f', t = {t:.3f} s'}: {exc}") from exc
     finally:
         if log:
-            log.close()
+            try:
+                if on_close is not None:
+                    on_close(log, error)
+            finally:
+                log.close()
     reports = {}
     for name, cmds in run.counts.items():
         setup = plan.arms[name]

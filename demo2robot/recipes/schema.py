@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from demo2robot.errors import InputError
+from demo2robot.recipes.success import Criterion, PhysicsOptions
 
 
 class Move(BaseModel):
@@ -79,6 +80,9 @@ class Recipe(BaseModel):
     calibration: Path
     match: MatchOptions = MatchOptions()
     steps: list[Step] = Field(min_length=1)
+    # what a physics run must show (execute --sim physics, bench --suite tasks)
+    success: list[Criterion] = Field(default_factory=list)
+    physics: PhysicsOptions = PhysicsOptions()  # how the physics scene models what rigid bodies cannot
     source: Path | None = Field(None, exclude=True)  # the recipe file, set on load
 
     @model_validator(mode="after")
@@ -86,6 +90,14 @@ class Recipe(BaseModel):
         names = [s.name for s in self.steps]
         if len(set(names)) != len(names):
             raise ValueError("step names must be unique")
+        arms = sorted({s.arm for s in self.steps})
+        for k, c in enumerate(self.success):
+            for step in c.steps():
+                if step not in names:
+                    raise ValueError(f"success[{k}] ({c.kind}): no step named {step!r} (steps: {', '.join(names)})")
+            for arm in c.arms():
+                if arm not in arms:
+                    raise ValueError(f"success[{k}] ({c.kind}): arm {arm!r} runs no step (arms: {', '.join(arms)})")
         return self
 
     def path(self, p: Path) -> Path:

@@ -23,7 +23,7 @@ from demo2robot.simulation.conditions import DEFAULT, Conditions
 from demo2robot.simulation.rgbd import render_rgbd
 from demo2robot.geometry.rigid import transform
 from demo2robot.simulation.scene import TaskScene
-from demo2robot.simulation.tasks import SCENES
+from demo2robot.simulation.tasks import SCENES, TaskSpec
 
 # 320x240 at fx = 307 px: a D435's colour stream at 640x480 binned 2x2, to keep the bundled files small
 SIM_WIDTH, SIM_HEIGHT, SIM_FOCAL = 320, 240, 307.0
@@ -47,6 +47,7 @@ class SimConfig:
     seed: int = 0
     conditions: Conditions = DEFAULT  # light, skin, prints, cloth table, fixed camera, forearm (conditions.py)
     gt_hand_mask: bool = False  # write /ground_truth/hand_mask per frame
+    task_spec: TaskSpec | None = None  # a scene not in SCENES (the task bench's trials); names it `scene`
 
 
 def hand_mask(surfaces, surface_ids: np.ndarray) -> np.ndarray:
@@ -84,9 +85,9 @@ def read_hand_masks(path: str | Path) -> list[tuple[int, np.ndarray]]:
 def record_sim(out: str | Path, config: SimConfig, should_stop: Callable[[], bool] = lambda: False,
                progress: Callable[[int, int], None] | None = None) -> int:
     """Render and write the scene; returns the number of frames written (fewer if stopped)."""
-    if config.scene not in SCENES:
+    if config.task_spec is None and config.scene not in SCENES:
         raise KeyError(config.scene)
-    task = SCENES[config.scene]
+    task = config.task_spec or SCENES[config.scene]
     cond = config.conditions
     scene = TaskScene(task, config.role, seed=config.seed, conditions=cond)
     intr = Intrinsics.pinhole(config.width, config.height, config.focal)

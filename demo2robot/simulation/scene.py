@@ -15,6 +15,7 @@ from demo2robot.datasets.synthetic.task_objects import ALL_CATEGORIES
 from demo2robot.features.render import look_at
 from demo2robot.geometry.mesh import Mesh, clean
 from demo2robot.geometry.rigid import transform
+from demo2robot.physics.settle import rest_transform
 from demo2robot.simulation import hand as handmod
 from demo2robot.simulation.conditions import DEFAULT, PRINT_WHITE, Conditions
 from demo2robot.simulation.rgbd import Surface
@@ -49,7 +50,7 @@ class SceneObject:
         return self.vertices[best], self.normals[best]
 
 
-def build_object(spec: ObjectSpec, seed: int = 0) -> SceneObject:
+def build_object(spec: ObjectSpec, seed: int = 0, settle: bool = False) -> SceneObject:
     """The generator's fine colour mesh (the same one `dataset synth` writes as color_mesh.obj, before its
     random pose), laid to rest, scaled to metres, with semantic groups on its own vertices."""
     cat = ALL_CATEGORIES[spec.category]
@@ -61,12 +62,18 @@ def build_object(spec: ObjectSpec, seed: int = 0) -> SceneObject:
     R = trimesh.transformations.euler_matrix(*np.radians(spec.rest))[:3, :3]
     v = fine.vertices @ R.T
     v = v * (spec.extent / float((v.max(0) - v.min(0)).max()))
-    v -= [(v[:, 0].max() + v[:, 0].min()) / 2, (v[:, 1].max() + v[:, 1].min()) / 2, v[:, 2].min()]
+    v = _footprint_centred(v)
+    if settle:  # as it would lie when let go there (physics/settle.py)
+        v = _footprint_centred(v @ rest_transform(v, fine.faces)[:3, :3].T)
     normals = np.asarray(trimesh.Trimesh(v, fine.faces, process=False).vertex_normals)
     T = np.eye(4)
     T[:3, :3] = trimesh.transformations.rotation_matrix(np.radians(spec.yaw_deg), [0, 0, 1])[:3, :3]
     T[:3, 3] = [spec.xy[0], spec.xy[1], 0.0]
     return SceneObject(spec, v, fine.faces, colors, normals, labels, cat.group_names, T)
+
+
+def _footprint_centred(v: np.ndarray) -> np.ndarray:
+    return v - [(v[:, 0].max() + v[:, 0].min()) / 2, (v[:, 1].max() + v[:, 1].min()) / 2, v[:, 2].min()]
 
 
 def table_surface() -> Surface:
@@ -201,7 +208,9 @@ class TaskScene:
         self.task, self.role, self.seed = task, role, seed
         self.conditions = c = conditions
         specs = task.demo_objects if role == "demo" else task.target_objects
-        self.objects = {s.name: build_object(s, seed) for s in specs}
+        # a target lies as physics would leave it (a physics run starts from the scanned pose); a demo's
+        # objects keep their scripted poses: the hand holds and moves them, no physics runs on a demo
+        self.objects = {s.name: build_object(s, seed, settle=role == "target") for s in specs}
         centre = np.mean([o.rest_pose[:3, 3] for o in self.objects.values()], axis=0)
         self.centre = centre + [0, 0, 0.04]
         radius = max(np.linalg.norm(transform(o.rest_pose, o.vertices)[:, :2] - centre[:2], axis=1).max()

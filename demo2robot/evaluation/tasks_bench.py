@@ -1,0 +1,172 @@
+"""`demo2robot bench --suite tasks`: the six tasks end to end in physics, each trial on a fresh target.
+
+A trial draws a new target instance of each object from the generator (seed TRIAL_SEED + --seed, so
+neither the matcher's training set, seed 1, nor the correspondence benchmark, seed 0, holds them), places
+the group at a random offset and each object at a random yaw, simulates the target recording, then runs
+the bundled recipe on it: demo (the bundled recording), scan, match, keypoints, grasps, plan, physics.
+A failed trial is put down to the first stage that went wrong:
+- perception: the scan or demo processing failed, or a keypoint landed on the wrong object;
+- matching: a keypoint landed on its object outside the right semantic group (ground truth);
+- plan: the planner refused (IK, limits, collisions);
+- grasp: a close found nothing, or a lifted / held / placed criterion failed (the object slipped);
+- physics: the run stopped for another cause (a protective stop, a tracking error), or a criterion
+  that is neither of the above failed.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+import zlib
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from demo2robot.simulation.tasks import TASKS, TaskSpec
+
+TRIAL_SEED = 1000
+CAUSES = ("perception", "matching", "plan", "grasp", "physics")
+SHIFT = 0.05  # m: the whole group moves this far at most along x and y
+YAW = 30.0  # deg: each object turns this far at most from the recipe's scene
+GRASP_KINDS = {"lifted", "held_by", "placed"}
+
+
+@dataclass
+class Trial:
+    task: str
+    trial: int
+    success: bool
+    cause: str | None
+    detail: str
+    seconds: float
+    sim_seconds: float = 0.0
+    step_seconds: float = 0.0  # wall time in mj_step
+
+
+@dataclass
+class TaskSuite:
+    trials: list[Trial] = field(default_factory=list)
+
+    def report(self) -> dict:
+        tasks = {}
+        for t in self.trials:
+            row = tasks.setdefault(t.task, {"trials": 0, "successes": 0, "failures": {}})
+            row["trials"] += 1
+            row["successes"] += int(t.success)
+            if not t.success:
+                row["failures"][t.cause] = row["failures"].get(t.cause, 0) + 1
+        n = len(self.trials)
+        sim, step = sum(t.sim_seconds for t in self.trials), sum(t.step_seconds for t in self.trials)
+        causes = {}
+        for t in self.trials:
+            if not t.success:
+                causes[t.cause] = causes.get(t.cause, 0) + 1
+        return {"suite": "tasks", "tasks": tasks,
+                "overall": {"trials": n, "success_rate": round(sum(t.success for t in self.trials) / n, 4) if n else 0.0,
+                            "failures": dict(sorted(causes.items(), key=lambda kv: -kv[1])),
+                            "physics_realtime_factor": round(sim / step, 1) if step else None},
+                "trial_details": [asdict(t) for t in self.trials]}
+
+
+def trial_spec(task: TaskSpec, trial: int, seed: int) -> TaskSpec:
+    """The task's target scene with fresh instances (index = trial) at a random placement."""
+    rng = np.random.default_rng([seed, zlib.crc32(task.name.encode()), trial])
+    shift = rng.uniform(-SHIFT, SHIFT, 2)
+    objects = tuple(replace(o, index=trial, xy=(o.xy[0] + shift[0], o.xy[1] + shift[1]),
+                            yaw_deg=o.yaw_deg + float(rng.uniform(-YAW, YAW))) for o in task.target_objects)
+    return replace(task, target_objects=objects)
+
+
+def run_trial(task: str, trial: int, seed: int, workdir: Path, cal_cache: dict) -> Trial:
+    from demo2robot.errors import InputError
+    from demo2robot.evaluation.execution import check_keypoints
+    from demo2robot.physics.run import run_physics
+    from demo2robot.recipes.executor import plan_recipe
+    from demo2robot.recipes.schema import load_recipe
+    from demo2robot.robot.calibration import load_calibration
+    from demo2robot.robot.safety import PlanRejected
+    from demo2robot.simulation.record import SimConfig, record_sim
+    t0 = time.perf_counter()
+    recipe = load_recipe(Path(__file__).resolve().parents[2] / "recipes" / f"{task}.yaml")
+    cal = cal_cache.setdefault(task, load_calibration(recipe.path(recipe.calibration)))
+    target = workdir / f"{task}_{trial}_target.mcap"
+    spec = trial_spec(TASKS[task], trial, seed)
+    record_sim(target, SimConfig(scene=task, role="target", seed=TRIAL_SEED + seed, task_spec=spec))
+    recipe = recipe.model_copy(update={"target": target})
+
+    def done(success: bool, cause: str | None, detail: str, outcome=None) -> Trial:
+        return Trial(task, trial, success, cause, detail, time.perf_counter() - t0,
+                     outcome.sim_seconds if outcome else 0.0, outcome.step_seconds if outcome else 0.0)
+    try:
+        plan = plan_recipe(recipe, cal)
+    except InputError as exc:
+        return done(False, "perception", str(exc))
+    except PlanRejected as exc:
+        # a demo contact the scan cannot serve is perception's; everything else is the planner's
+        return done(False, "perception" if "but the demo has" in str(exc) else "plan", str(exc))
+    keypoints = [{"step": sp.step.name, "contact": sp.step.contact, "position": sp.keypoint.tolist()}
+                 for sp in plan.steps if sp.step.contact < len(TASKS[task].steps)]
+    misses = [k for k in check_keypoints(task, target, keypoints) if not k.hit]
+    outcome = run_physics(plan, cal, target, None)
+    if outcome.success:
+        return done(True, None, "", outcome)
+    for k in misses:
+        cause = "perception" if k.found_object != k.expected_object else "matching"
+        return done(False, cause, f"step {k.step}: keypoint on {k.found_object}/{k.found_group}, "
+                                  f"wanted {k.expected_object}/{k.expected_group}", outcome)
+    failed = [r for r in outcome.results if r.ok is False]
+    if outcome.aborted and "missed grasp" in outcome.aborted:
+        return done(False, "grasp", outcome.aborted, outcome)
+    if outcome.aborted:
+        return done(False, "physics", outcome.aborted, outcome)
+    grasp = [r for r in failed if r.kind in GRASP_KINDS]
+    first = (grasp or failed)[0]
+    return done(False, "grasp" if grasp else "physics", f"{first.criterion}: {first.detail}", outcome)
+
+
+def run_suite(tasks: list[str], trials: int, seed: int, progress=None) -> TaskSuite:
+    suite = TaskSuite()
+    cal_cache: dict = {}
+    with tempfile.TemporaryDirectory(prefix="demo2robot-tasks-") as tmp:
+        for task in tasks:
+            for k in range(trials):
+                if progress:
+                    progress(f"{task} trial {k + 1}/{trials}")
+                suite.trials.append(run_trial(task, k, seed, Path(tmp), cal_cache))
+                Path(tmp, f"{task}_{k}_target.mcap").unlink(missing_ok=True)
+    return suite
+
+
+def rich_table(report: dict):
+    from rich.table import Table
+    table = Table(title="suite tasks: simulated success per task (MuJoCo physics, not the paper's real-robot protocol)")
+    for col in ("task", "trials", "successes", "rate", *CAUSES):
+        table.add_column(col, justify="left" if col == "task" else "right")
+    for name, row in report["tasks"].items():
+        table.add_row(name, str(row["trials"]), str(row["successes"]), f"{100 * row['successes'] / row['trials']:.0f}%",
+                      *(str(row["failures"].get(c, 0)) for c in CAUSES))
+    o = report["overall"]
+    table.add_row("overall", str(o["trials"]), str(round(o["success_rate"] * o["trials"])), f"{100 * o['success_rate']:.0f}%",
+                  *(str(o["failures"].get(c, 0)) for c in CAUSES))
+    return table
+
+
+def markdown(report: dict) -> str:
+    lines = ["| task | trials | successes | rate | " + " | ".join(CAUSES) + " |",
+             "|---|---:|---:|---:|" + "---:|" * len(CAUSES)]
+    for name, row in report["tasks"].items():
+        lines.append(f"| {name} | {row['trials']} | {row['successes']} | {100 * row['successes'] / row['trials']:.0f}% | "
+                     + " | ".join(str(row["failures"].get(c, 0)) for c in CAUSES) + " |")
+    o = report["overall"]
+    lines.append(f"| **overall** | {o['trials']} | {round(o['success_rate'] * o['trials'])} | {100 * o['success_rate']:.0f}% | "
+                 + " | ".join(str(o["failures"].get(c, 0)) for c in CAUSES) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_report(report: dict, path: Path) -> Path:
+    from demo2robot.io.atomic import atomic_output
+    with atomic_output(path) as tmp:
+        Path(tmp).write_text(json.dumps(report, indent=2))
+    return path

@@ -1,0 +1,176 @@
+"""Physics-simulated execution: grasps that hold and grasps that do not, determinism, success criteria."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from demo2robot.geometry.rigid import make_T
+from demo2robot.physics.arm import PhysicsArm
+from demo2robot.physics.collision import convex_parts
+from demo2robot.physics.criteria import evaluate, name_problems
+from demo2robot.physics.scene import PhysicsObject, build_scene
+from demo2robot.physics.world import World
+from demo2robot.recipes.success import Criterion
+from demo2robot.robot.arms.base import ArmAborted
+from demo2robot.robot.calibration import load_calibration
+from demo2robot.robot.planner import arm_setup, ik_chain, interpolate, timed_chain
+
+ROOT = Path(__file__).resolve().parents[1]
+BOX = (0.05, 0.05, 0.06)  # m: x, y, z
+BOX_XY = (0.0, -0.1)
+DOWN = np.array([[0.0, 1, 0], [1, 0, 0], [0, 0, -1]])  # TCP z down, fingers closing along world y
+
+
+def _box() -> PhysicsObject:
+    box = trimesh.creation.box(BOX)
+    box.apply_translation([0, 0, BOX[2] / 2])
+    T = np.eye(4)
+    T[:2, 3] = BOX_XY
+    labels = (box.vertices[:, 2] > BOX[2] / 2).astype(np.int64)
+    return PhysicsObject("box", "box", np.asarray(box.vertices), np.asarray(box.faces), T, labels, ("bottom", "top"))
+
+
+def _pick(dx: float):
+    """The UR5 comes down over the box with its TCP `dx` m along x from the box's centre, closes to
+    half the box's width (a squeeze) and lifts 12 cm; returns the world and the gripper's error."""
+    cal = load_calibration(ROOT / "calib" / "dual_arm.yaml")
+    setup = arm_setup("ur5", cal)
+    box = _box()
+    model, data, layout = build_scene({"ur5": setup}, {"ur5": np.array(setup.cal.home)}, [box], 0.0,
+                                      convex_parts)
+    world = World(model, data, layout, [box])
+    world.settle_objects(0.2)
+    arm = PhysicsArm("ur5", setup.cal, world)
+    arm.enable()
+
+    def pose(z):
+        return make_T(DOWN, np.array([BOX_XY[0] + dx, BOX_XY[1], z]))
+
+    def move(q0, poses, name):
+        qs = ik_chain(setup, q0, poses, name, "line")
+        traj = timed_chain(setup, [q0, *qs], [0] * len(qs), [name], through=set(range(1, len(qs))))
+        arm.stream(traj, 0)
+        arm.settle(traj.q[-1])
+        return traj.q[-1]
+
+    grasp_z = BOX[2] - 0.025
+    q = move(world.arm_q("ur5"), [pose(grasp_z + 0.1)], "approach")
+    q = move(q, interpolate(pose(grasp_z + 0.1), pose(grasp_z), 6), "grasp")
+    error = None
+    try:
+        arm.gripper(BOX[1] / 2, expect_object=True)
+    except ArmAborted as exc:
+        error = exc
+    move(q, interpolate(pose(grasp_z), pose(grasp_z + 0.12), 6), "lift")
+    return world, box, error
+
+
+LIFTED = Criterion.model_validate({"lifted": {"object": "box", "by": 0.08, "arm": "ur5"}})
+HELD = Criterion.model_validate({"held_by": {"arm": "ur5", "object": "box", "through": ["lift"]}})
+
+
+def test_a_centred_grasp_lifts_the_box_and_holds_it():
+    world, box, error = _pick(0.0)
+    assert error is None
+    lifted, held = evaluate([LIFTED, HELD], world.history, [box])
+    assert lifted.ok and held.ok, (lifted.detail, held.detail)
+    assert world.object_pose("box")[2, 3] > 0.1
+    # the pads squeeze the box: they stopped on it, short of the commanded half width
+    assert world.history.gripper[-1].reached > BOX[1] - 0.004
+
+
+def test_a_grasp_3_cm_off_the_box_edge_misses_and_the_box_stays():
+    world, box, error = _pick(BOX[0] / 2 + 0.03)
+    assert error is not None and "missed grasp" in error.cause
+    lifted, held = evaluate([LIFTED, HELD], world.history, [box])
+    assert lifted.ok is False and held.ok is False
+    assert abs(world.object_pose("box")[2, 3]) < 0.005
+
+
+def test_the_same_run_gives_the_same_outcome():
+    a, _, _ = _pick(0.004)
+    b, _, _ = _pick(0.004)
+    assert np.array_equal(a.object_pose("box"), b.object_pose("box"))
+    assert [g.reached for g in a.history.gripper] == [g.reached for g in b.history.gripper]
+
+
+def test_criteria_name_problems_are_found_before_any_run():
+    box = _box()
+    bad = [Criterion.model_validate({"lifted": {"object": "bottle", "by": 0.05}}),
+           Criterion.model_validate({"moved_part": {"object": "box", "part": "lid", "by": 0.02}}),
+           Criterion.model_validate({"touched_part": {"object": "box", "part": "top", "arm": "a2", "during": "x"}})]
+    problems = name_problems(bad, [box], ["ur5"])
+    assert "no object 'bottle'" in problems[0] and "it has box" in problems[0]
+    assert "no part 'lid'" in problems[1] and "bottom, top" in problems[1]
+    assert "no arm 'a2'" in problems[2]
+
+
+def test_a_criterion_is_exactly_one_kind():
+    from pydantic import ValidationError
+    with pytest.raises(ValidationError, match="exactly one of"):
+        Criterion.model_validate({"lifted": {"object": "a"}, "placed": {"object": "a"}})
+    with pytest.raises(ValidationError, match="either tool"):
+        Criterion.model_validate({"touched_part": {"object": "a", "part": "b", "during": "s"}})
+
+
+def _recipe_with(tmp_path: Path, success: str) -> Path:
+    """The peel recipe with absolute input paths and another success block."""
+    text = (ROOT / "recipes" / "peel_banana.yaml").read_text().replace("../", f"{ROOT}/")
+    text = text[:text.index("success:")] + "success:\n" + success
+    path = tmp_path / "peel.yaml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("entry, needles", [
+    ("  - lifted: {object: bottle, by: 0.05}\n", ["success[0] (lifted): no object 'bottle'", "it has banana"]),
+    ("  - moved_part: {object: banana, part: peel, by: 0.04}\n", ["no part 'peel'", "stem_end"]),
+    ("  - held_by: {arm: a2, object: banana, through: [peel]}\n", ["arm 'a2' runs no step", "a1, ur5"]),
+    ("  - held_by: {arm: a1, object: banana, through: [pull]}\n", ["no step named 'pull'"]),
+])
+def test_a_success_block_naming_what_the_run_lacks_is_a_one_line_error(tmp_path, entry, needles):
+    from helpers import assert_one_line_error, run_cli
+    proc = run_cli("execute", _recipe_with(tmp_path, entry), "--sim", "physics", "--log", tmp_path / "x.mcap")
+    assert_one_line_error(proc, *needles)
+    assert "progress" not in proc.stderr  # refused before the demo was processed
+    assert not (tmp_path / "x.mcap").exists()
+
+
+def test_the_peel_recipe_in_physics_holds_the_banana_in_the_a1_while_the_ur5_pulls(tmp_path):
+    import json
+
+    from helpers import run_cli
+    from test_foxglove import foxglove_problems
+    log = tmp_path / "physics.mcap"
+    proc = run_cli("execute", ROOT / "recipes" / "peel_banana.yaml", "--sim", "physics", "--log", log, "--json")
+    assert proc.returncode in (0, 3), proc.stderr  # 3: a criterion failed (reported, not an error)
+    physics = json.loads(proc.stdout)["physics"]
+    assert physics["objects"] == "ground truth" and physics["aborted"] is None
+    held = next(c for c in physics["criteria"] if c["criterion"].startswith("held_by"))
+    assert held["ok"] is True, held
+    ur5 = [g for g in physics["gripper"] if g["arm"] == "ur5" and g["step"] == "peel"]
+    assert ur5 and ur5[0]["holding"] is not None  # the UR5 closed on the banana while the A1 held it
+    assert physics["realtime_factor"] > 1
+    assert foxglove_problems(log) == []
+    from demo2robot.io.recording import read_json_topic
+    assert read_json_topic(log, "/physics/success")[0][1]["criteria"]
+
+
+def test_a_synthetic_target_lies_as_physics_leaves_it():
+    """A banana placed on its curve rolls onto its side when let go; the target scenes lay it there."""
+    from demo2robot.simulation.scene import build_object
+    from demo2robot.simulation.tasks import TASKS
+    spec = TASKS["peel_banana"].target_objects[0]
+    turned = {}
+    for settle in (False, True):
+        o = build_object(spec, settle=settle)
+        obj = PhysicsObject("banana", "banana", o.vertices, o.faces, o.rest_pose)
+        model, data, layout = build_scene({}, {}, [obj], 0.0, convex_parts)
+        world = World(model, data, layout, [obj])
+        R0 = world.object_pose("banana")[:3, :3]
+        world.step(world.seconds(1.0))
+        R = world.object_pose("banana")[:3, :3]
+        turned[settle] = np.degrees(np.arccos(np.clip((np.trace(R0.T @ R) - 1) / 2, -1, 1)))
+    assert turned[False] > 20 and turned[True] < 1, turned
