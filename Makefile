@@ -30,6 +30,7 @@ recordings: $(STAMP)
 	$(BIN)/python scripts/make_recordings.py
 
 bench: $(STAMP)
+	$(BIN)/python -m pip install -q --disable-pip-version-check -e ".[bench]"
 	$(BIN)/python benchmarks/bench_fmap.py
 
 clean:

@@ -13,7 +13,10 @@ import shutil
 import subprocess
 import sys
 
-MODULES = ["numpy", "scipy", "torch", "trimesh", "pymeshlab", "robust_laplacian", "potpourri3d", "open3d"]
+MODULES = ["numpy", "scipy", "torch", "trimesh", "pymeshlab", "robust_laplacian", "potpourri3d", "open3d", "mujoco"]
+# MuJoCo's offscreen renderer (the physics run's picture strip) loads Mesa's EGL at run time, so no
+# import fails without it: probe for the libraries themselves
+RENDER_LIBRARIES = {"libEGL.so.1": "libegl1", "libEGL_mesa.so.0": "libegl-mesa0"}
 
 # shared-object name -> Debian package
 DEBIAN_PACKAGES = {
@@ -89,7 +92,21 @@ def main() -> int:
         else:
             print(f"setup: could not make 'import {module}' work", file=sys.stderr)
             return 1
+    for lib, package in RENDER_LIBRARIES.items():
+        if not has_library(lib) and not apt_install(package, updated):
+            # not fatal: physics runs work, only their pictures are missing (and say so)
+            print(f"setup: warning: {lib} is missing, so physics runs write no pictures; run: "
+                  f"sudo apt-get install -y {package}", file=sys.stderr)
     return 0
+
+
+def has_library(name: str) -> bool:
+    import ctypes
+    try:
+        ctypes.CDLL(name)
+        return True
+    except OSError:
+        return False
 
 
 if __name__ == "__main__":

@@ -68,6 +68,11 @@ def pyfm_method(src: MatchInput, tgt: MatchInput) -> np.ndarray:
     return lift_map(np.asarray(t2s, np.int64), src.prepared, tgt.prepared)
 
 
+def pyfm_installed() -> bool:
+    import importlib.util
+    return importlib.util.find_spec("pyFM") is not None
+
+
 def build_methods(names: list[str], ablation: bool, config: MatchConfig) -> dict[str, BenchMethod]:
     """The named methods (base methods or single ablation rows), plus every ablation row with `ablation`."""
     table: dict[str, BenchMethod] = {
@@ -80,6 +85,9 @@ def build_methods(names: list[str], ablation: bool, config: MatchConfig) -> dict
     unknown = [n for n in names if n not in table and n not in rows]
     if unknown:
         raise ValueError(f"unknown methods: {', '.join(unknown)} (known: {', '.join([*table, *rows])})")
+    if "pyfm" in names and not pyfm_installed():
+        raise ValueError("method pyfm needs pyFM, a benchmark extra: pip install -e '.[bench]' (make bench does); "
+                         "or leave pyfm out of --methods")
     methods = {n: table.get(n) or rows[n] for n in names}
     if ablation:
         methods.update(rows)
