@@ -890,7 +890,9 @@ def _execute_physics(rec, cal, log: Optional[Path], as_json: bool) -> None:
     if as_json:
         typer.echo(json.dumps(data, indent=2))
     else:
-        lines = [f"{rec.task}: physics run ({outcome.source}) {'SUCCEEDED' if outcome.success else 'FAILED'} in "
+        unchecked = sum(r.ok is None for r in outcome.results)
+        lines = [f"{rec.task}: physics run ({outcome.source}) {'SUCCEEDED' if outcome.success else 'FAILED'}"
+                 f"{f' ({unchecked} of {len(outcome.results)} criteria could not be checked)' if unchecked else ''} in "
                  f"{time.perf_counter() - t0:.1f} s ({outcome.sim_seconds:.1f} s simulated, "
                  f"{outcome.realtime_factor:.0f}x real time)"]
         if outcome.aborted:

@@ -8,7 +8,8 @@ A failed trial is put down to the first stage that went wrong:
 - perception: the scan or demo processing failed, or a keypoint landed on the wrong object;
 - matching: a keypoint landed on its object outside the right semantic group (ground truth);
 - plan: the planner refused (IK, limits, collisions);
-- grasp: a close found nothing, or a lifted / held / placed criterion failed (the object slipped);
+- grasp: no force-closure grasp near the keypoint, a close found nothing, or a lifted / held / placed
+  criterion failed (the object slipped);
 - physics: the run stopped for another cause (a protective stop, a tracking error), or a criterion
   that is neither of the above failed.
 """
@@ -101,11 +102,13 @@ def run_trial(task: str, trial: int, seed: int, workdir: Path, cal_cache: dict) 
                      outcome.sim_seconds if outcome else 0.0, outcome.step_seconds if outcome else 0.0)
     try:
         plan = plan_recipe(recipe, cal)
+    except PlanRejected as exc:  # (an InputError too: caught first)
+        # a demo contact the scan cannot serve is perception's, no force-closure grasp the sampler's
+        text = str(exc)
+        cause = "perception" if "but the demo has" in text else "grasp" if "no force-closure grasp" in text else "plan"
+        return done(False, cause, text)
     except InputError as exc:
         return done(False, "perception", str(exc))
-    except PlanRejected as exc:
-        # a demo contact the scan cannot serve is perception's; everything else is the planner's
-        return done(False, "perception" if "but the demo has" in str(exc) else "plan", str(exc))
     keypoints = [{"step": sp.step.name, "contact": sp.step.contact, "position": sp.keypoint.tolist()}
                  for sp in plan.steps if sp.step.contact < len(TASKS[task].steps)]
     misses = [k for k in check_keypoints(task, target, keypoints) if not k.hit]

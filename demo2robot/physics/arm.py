@@ -90,7 +90,8 @@ class PhysicsArm:
         holding = w.held_by(self.name)
         w.history.gripper.append(GripperRecord(self.name, w.current_step[self.name], t0, w.t, width, last,
                                                  expect_object, holding))
-        w.snapshot(f"{w.current_step[self.name]}: {self.name} {'closed' if goal > 0 else 'opened'}")
+        step = w.current_step[self.name] or "start"
+        w.snapshot(f"{step}: {self.name} {'closed' if goal > 0 else 'opened'}")
         if expect_object and last <= width + MISSED_MARGIN:
             raise ArmAborted(f"missed grasp: the fingers closed to {1000 * last:.0f} mm with nothing between them")
 
