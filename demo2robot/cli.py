@@ -431,11 +431,9 @@ def bench(
     from demo2robot.viz.curves import plot_accuracy_curves
 
     from demo2robot.evaluation.methods import pyfm_installed
+    left_out = methods is None and not pyfm_installed()  # said with the results, not before a possible error
     if methods is None:
-        methods = "demo2robot,pyfm,nn,hungarian" if pyfm_installed() else "demo2robot,nn,hungarian"
-        if not pyfm_installed():
-            err.print("demo2robot: warning: pyFM is not installed, so the pyfm peer is left out "
-                      "(pip install -e '.[bench]' adds it)", markup=False)
+        methods = "demo2robot,nn,hungarian" if left_out else "demo2robot,pyfm,nn,hungarian"
     fc = feature_config(features, weights, checkpoint, no_refiner, upsample, 5, 384, "base")
     config = MatchConfig(vertices=None if pairs is None else 2000, features=fc)
     try:
@@ -471,6 +469,9 @@ def bench(
     # results on stdout (`bench > results.txt` keeps them), progress and logs on stderr
     wide = Console(width=max(err.width, 40 + 22 * len(chosen)))  # never wrap the table's cells
     wide.print(rich_table(result))
+    if left_out:
+        err.print("demo2robot: warning: pyFM is not installed, so the pyfm peer was left out "
+                  "(pip install -e '.[bench]' adds it)", markup=False)
     err.print(f"{time.perf_counter() - t0:.0f} s in all")
     if json_out:
         typer.echo(f"json: {write_json(result.report, json_out)}")

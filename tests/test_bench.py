@@ -128,6 +128,13 @@ def test_learned_feature_ablations_prepare_their_own_features(dataset):
 
 def test_single_ablation_rows_can_be_named():
     config = MatchConfig(vertices=None, features="geometric")
-    assert list(build_methods(["demo2robot-no-zoomout", "pyfm"], False, config)) == ["demo2robot-no-zoomout", "pyfm"]
+    assert list(build_methods(["demo2robot-no-zoomout", "nn"], False, config)) == ["demo2robot-no-zoomout", "nn"]
     with pytest.raises(ValueError, match="unknown methods: nope"):
         build_methods(["nope"], False, config)
+
+
+def test_the_pyfm_peer_without_pyfm_installed_is_a_clear_error(monkeypatch):
+    from demo2robot.evaluation import methods
+    monkeypatch.setattr(methods, "pyfm_installed", lambda: False)
+    with pytest.raises(ValueError, match=r"pyfm needs pyFM, a benchmark extra: pip install -e '.\[bench\]'"):
+        build_methods(["pyfm"], False, MatchConfig(vertices=None, features="geometric"))
