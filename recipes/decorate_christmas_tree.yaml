@@ -18,9 +18,11 @@ steps:
       - {offset: [0.2, 0.15, 0.27]}       # hook it on
     release: true
     retreat: 0.05
-# Checked by `execute --sim physics`. No tree is modelled: the ornament must be carried by its loop up
-# to the branch's height and let go where the branch is (it then drops onto the table).
+# Checked by `execute --sim physics`. No tree is modelled: the ornament must be taken by its loop
+# (the fingers within 1 cm of it: a ball held by its body cannot be hooked on), carried up to the
+# branch's height and let go where the branch is (it then drops onto the table).
 success:
+  - touched_part: {object: ornament, part: loop, arm: ur5, within: 0.01, during: take_loop}
   - lifted: {object: ornament, by: 0.25, arm: ur5}
   - held_by: {arm: ur5, object: ornament, through: [take_loop]}
   - placed: {object: ornament, offset: [0.2, 0.15], tolerance: 0.03, when: release}
