@@ -7,7 +7,6 @@ matching errors become failures), else the scanned meshes (a preview of a real r
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -99,16 +98,15 @@ def run_physics(plan, cal, target: Path, log_path: Path | None, start_ns: int = 
     from demo2robot.physics.arm import PhysicsArm
     from demo2robot.physics.collision import convex_parts
     from demo2robot.physics.scene import build_scene
-    from demo2robot.recipes.run import RunAborted, execute_plan, plan_start, prepare_run
+    from demo2robot.recipes.run import RunAborted, execute_plan, prepare_run
     objects = ground_truth_objects(target, plan.recipe)
     source = "ground truth" if objects is not None else "scanned meshes"
     if objects is None:
         objects = scanned_objects(plan.scan)
     check_names(plan.recipe, objects)
+    # the arms stand at home, as the dry run's simulated arms do; prepare_run plans the move to the start
     home = {name: np.asarray(setup.cal.home, float) for name, setup in plan.arms.items()}
-    home.update({n: q for n, q in plan_start(plan).items() if n not in home})
-    model, data, layout = build_scene(plan.arms, home, objects, cal.table_z,
-                                      convex_parts)
+    model, data, layout = build_scene(plan.arms, home, objects, cal.table_z, convex_parts)
     world = World(model, data, layout, objects)
     world.settle_objects(SETTLE_S)
     arms = {name: PhysicsArm(name, setup.cal, world) for name, setup in plan.arms.items()}

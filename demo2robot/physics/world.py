@@ -1,6 +1,6 @@
 """One MuJoCo world stepped by whichever arm is streaming, and what happened in it: object poses, which
-object each gripper holds, which parts the fingers and held objects touched, collisions, and which
-recipe step each arm was running (the success criteria read this history)."""
+object each gripper holds, TCP positions, gripper actions, collisions, tears and which recipe step
+each arm was running (the success criteria read this history)."""
 
 from __future__ import annotations
 
