@@ -816,15 +816,15 @@ def execute(
     if wrong:
         raise InputError(recipe, "; ".join(wrong))
     addresses = parse_arm_addresses(arm_ip, {a: arm_setup(a, cal) for a in used})
+    log = log or Path("outputs") / rec.task / ("physics.mcap" if sim else "run.mcap")
+    if log.suffix.lower() != ".mcap":
+        raise InputError(log, "run log must end in .mcap")
     if sim:
         return _execute_physics(rec, cal, log, as_json)
     if not dry_run:
         missing = [a for a in used if a not in addresses]
         if missing:
             raise InputError(None, f"real arms need an address: --arm {missing[0]}=ADDRESS (or use --dry-run)")
-    log = log or Path("outputs") / rec.task / "run.mcap"
-    if log.suffix.lower() != ".mcap":
-        raise InputError(log, "run log must end in .mcap")
     t0 = time.perf_counter()
     with counter_progress("execute") as report:
         plan = plan_recipe(rec, cal, report)  # every sample of every arm is checked here
@@ -862,7 +862,7 @@ def execute(
                    f"{arms_text}; log {log} (Foxglove layout {layout}), picture {picture}")
 
 
-def _execute_physics(rec, cal, log: Optional[Path], as_json: bool) -> None:
+def _execute_physics(rec, cal, log: Path, as_json: bool) -> None:
     from demo2robot.physics.run import run_physics
     from demo2robot.recipes.executor import plan_recipe
     from demo2robot.recipes.run import summary
@@ -870,9 +870,6 @@ def _execute_physics(rec, cal, log: Optional[Path], as_json: bool) -> None:
     if not rec.success:
         err.print(f"demo2robot: warning: {rec.source.name} has no success: block; the physics run checks only "
                   "that the arms get through it", markup=False)
-    log = log or Path("outputs") / rec.task / "physics.mcap"
-    if log.suffix.lower() != ".mcap":
-        raise InputError(log, "run log must end in .mcap")
     from demo2robot.physics.run import check_names, ground_truth_objects
     truth = ground_truth_objects(rec.path(rec.target), rec)
     if truth is not None:  # before the long stages: a misnamed object or part fails at once

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from demo2robot.geometry.rigid import make_T
+from demo2robot.geometry.rigid import make_T, rotation_angle_deg
 from demo2robot.physics.arm import PhysicsArm
 from demo2robot.physics.collision import convex_parts
 from demo2robot.physics.criteria import evaluate, name_problems
@@ -101,10 +101,17 @@ def test_criteria_name_problems_are_found_before_any_run():
     bad = [Criterion.model_validate({"lifted": {"object": "bottle", "by": 0.05}}),
            Criterion.model_validate({"moved_part": {"object": "box", "part": "lid", "by": 0.02}}),
            Criterion.model_validate({"touched_part": {"object": "box", "part": "top", "arm": "a2", "during": "x"}})]
-    problems = name_problems(bad, [box], ["ur5"])
+    from types import SimpleNamespace
+
+    from demo2robot.recipes.success import PhysicsOptions
+    recipe = SimpleNamespace(success=bad, physics=PhysicsOptions(), steps=[SimpleNamespace(arm="ur5")])
+    problems = name_problems(recipe, [box])
     assert "no object 'bottle'" in problems[0] and "it has box" in problems[0]
     assert "no part 'lid'" in problems[1] and "bottom, top" in problems[1]
     assert "no arm 'a2'" in problems[2]
+    recipe.success = []
+    recipe.physics = PhysicsOptions.model_validate({"tear": [{"object": "box", "parts": ["lid"]}]})
+    assert "physics.tear[0]: box has no part 'lid'" in name_problems(recipe, [box])[0]
 
 
 def test_a_criterion_is_exactly_one_kind():
@@ -172,5 +179,5 @@ def test_a_synthetic_target_lies_as_physics_leaves_it():
         R0 = world.object_pose("banana")[:3, :3]
         world.step(world.seconds(1.0))
         R = world.object_pose("banana")[:3, :3]
-        turned[settle] = np.degrees(np.arccos(np.clip((np.trace(R0.T @ R) - 1) / 2, -1, 1)))
+        turned[settle] = rotation_angle_deg(R0.T @ R)
     assert turned[False] > 20 and turned[True] < 1, turned

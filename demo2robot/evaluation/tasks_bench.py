@@ -142,30 +142,31 @@ def run_suite(tasks: list[str], trials: int, seed: int, progress=None) -> TaskSu
     return suite
 
 
+def table_rows(report: dict) -> list[list[str]]:
+    """task, trials, successes, rate, then the failures per cause; the last row is the overall one."""
+    rows = [[name, r["trials"], r["successes"], r["failures"]] for name, r in report["tasks"].items()]
+    o = report["overall"]
+    rows.append(["overall", o["trials"], round(o["success_rate"] * o["trials"]), o["failures"]])
+    return [[name, str(n), str(k), f"{100 * k / n:.0f}%" if n else "-", *(str(f.get(c, 0)) for c in CAUSES)]
+            for name, n, k, f in rows]
+
+
 def rich_table(report: dict):
     from rich.table import Table
     table = Table(title="suite tasks: simulated success per task (MuJoCo physics, not the paper's real-robot protocol)")
     for col in ("task", "trials", "successes", "rate", *CAUSES):
         table.add_column(col, justify="left" if col == "task" else "right")
-    for name, row in report["tasks"].items():
-        table.add_row(name, str(row["trials"]), str(row["successes"]), f"{100 * row['successes'] / row['trials']:.0f}%",
-                      *(str(row["failures"].get(c, 0)) for c in CAUSES))
-    o = report["overall"]
-    table.add_row("overall", str(o["trials"]), str(round(o["success_rate"] * o["trials"])), f"{100 * o['success_rate']:.0f}%",
-                  *(str(o["failures"].get(c, 0)) for c in CAUSES))
+    for row in table_rows(report):
+        table.add_row(*row)
     return table
 
 
 def markdown(report: dict) -> str:
+    rows = table_rows(report)
+    rows[-1] = [f"**{rows[-1][0]}**", *rows[-1][1:]]
     lines = ["| task | trials | successes | rate | " + " | ".join(CAUSES) + " |",
              "|---|---:|---:|---:|" + "---:|" * len(CAUSES)]
-    for name, row in report["tasks"].items():
-        lines.append(f"| {name} | {row['trials']} | {row['successes']} | {100 * row['successes'] / row['trials']:.0f}% | "
-                     + " | ".join(str(row["failures"].get(c, 0)) for c in CAUSES) + " |")
-    o = report["overall"]
-    lines.append(f"| **overall** | {o['trials']} | {round(o['success_rate'] * o['trials'])} | {100 * o['success_rate']:.0f}% | "
-                 + " | ".join(str(o["failures"].get(c, 0)) for c in CAUSES) + " |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"
 
 
 def write_report(report: dict, path: Path) -> Path:

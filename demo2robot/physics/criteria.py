@@ -22,11 +22,22 @@ class CriterionResult:
     detail: str
 
 
-def name_problems(criteria: list[Criterion], objects: list[PhysicsObject], arms: list[str]) -> list[str]:
-    """Objects, parts and arms a criterion names that the scene lacks (one message each)."""
+def name_problems(recipe, objects: list[PhysicsObject]) -> list[str]:
+    """Objects, parts and arms that the recipe's success criteria and physics tears name and the scene
+    or the run lacks (one message each)."""
     by_name = {o.name: o for o in objects}
+    arms = sorted({s.arm for s in recipe.steps})
     out = []
-    for k, c in enumerate(criteria):
+    for k, t in enumerate(recipe.physics.tear):
+        o = by_name.get(t.object)
+        if o is None:
+            out.append(f"physics.tear[{k}]: no object {t.object!r} in the physics scene (it has {', '.join(by_name)})")
+        elif o.labels is None:
+            out.append(f"physics.tear[{k}]: {t.object} is a scanned mesh with no parts to tear")
+        else:
+            out += [f"physics.tear[{k}]: {t.object} has no part {p!r} (its parts: {', '.join(o.group_names)})"
+                    for p in t.parts if p not in o.group_names]
+    for k, c in enumerate(recipe.success):
         s = c.spec
         for field in ("object", "tool"):
             name = getattr(s, field, None)

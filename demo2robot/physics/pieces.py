@@ -9,9 +9,8 @@ import numpy as np
 from demo2robot.geometry.holes import boundary_loops
 
 
-def split_closed(vertices: np.ndarray, faces: np.ndarray, in_part: np.ndarray):
-    """((body_v, body_f), (piece_v, piece_f)) for a per-vertex mask `in_part`."""
-    inside = in_part[faces].all(axis=1)
+def split_closed(vertices: np.ndarray, faces: np.ndarray, inside: np.ndarray):
+    """((body_v, body_f), (piece_v, piece_f)) for a per-face mask `inside` (the piece's faces)."""
     return _closed(vertices, faces[~inside]), _closed(vertices, faces[inside])
 
 

@@ -78,17 +78,7 @@ def scanned_objects(scan) -> list[PhysicsObject]:
 
 
 def check_names(recipe, objects: list[PhysicsObject]) -> None:
-    problems = name_problems(recipe.success, objects, sorted({s.arm for s in recipe.steps}))
-    by_name = {o.name: o for o in objects}
-    for k, t in enumerate(recipe.physics.tear):
-        o = by_name.get(t.object)
-        if o is None:
-            problems.append(f"physics.tear[{k}]: no object {t.object!r} in the physics scene (it has {', '.join(by_name)})")
-        elif o.labels is None:
-            problems.append(f"physics.tear[{k}]: {t.object} is a scanned mesh with no parts to tear")
-        else:
-            problems += [f"physics.tear[{k}]: {t.object} has no part {p!r} (its parts: {', '.join(o.group_names)})"
-                         for p in t.parts if p not in o.group_names]
+    problems = name_problems(recipe, objects)
     if problems:
         raise InputError(recipe.source, "; ".join(problems))
 
@@ -153,7 +143,7 @@ def _logged_pieces(o: PhysicsObject) -> list[tuple[str, np.ndarray]]:
     """(body name, faces) of each body the object is simulated as: itself, or its body and torn piece."""
     if o.tear is None:
         return [(o.name, o.faces)]
-    inside = np.isin(o.labels, [o.group_names.index(p) for p in o.tear.parts])[o.faces].all(axis=1)
+    inside = o.tear_faces()
     return [(o.name, o.faces[~inside]), (torn_name(o.name), o.faces[inside])]
 
 

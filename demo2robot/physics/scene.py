@@ -90,6 +90,13 @@ class PhysicsObject:
     colors: np.ndarray | None = None
     tear: TearSpec | None = None
 
+    def tear_faces(self) -> np.ndarray:
+        """Per face: wholly inside the parts that tear off (all False without a tear)."""
+        if self.tear is None:
+            return np.zeros(len(self.faces), bool)
+        in_part = np.isin(self.labels, [self.group_names.index(p) for p in self.tear.parts])
+        return in_part[self.faces].all(axis=1)
+
     @property
     def density(self) -> float:
         return DENSITY.get(self.category, DEFAULT_DENSITY)
@@ -213,8 +220,7 @@ def build_scene(setups: dict[str, ArmSetup], home: dict[str, np.ndarray], object
     for obj in objects:
         pieces = [(obj.name, obj.vertices, obj.faces)]
         if obj.tear is not None:
-            mask = np.isin(obj.labels, [obj.group_names.index(p) for p in obj.tear.parts])
-            (bv, bf), (pv, pf) = split_closed(obj.vertices, obj.faces, mask)
+            (bv, bf), (pv, pf) = split_closed(obj.vertices, obj.faces, obj.tear_faces())
             pieces = [(obj.name, bv, bf), (torn_name(obj.name), pv, pf)]
         rgba = [*(np.mean(obj.colors, axis=0) if obj.colors is not None else (0.8, 0.6, 0.2)), 1]
         for name, v, f in pieces:

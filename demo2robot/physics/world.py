@@ -95,13 +95,17 @@ class World:
         self._record()
 
     def step(self, n: int = 1) -> None:
+        """n physics steps; between history samples MuJoCo steps on its own (nstep), and at each
+        sample the history is recorded and collisions and tears are checked (every 10 ms)."""
         t0 = time.perf_counter()
-        for _ in range(n):
-            self.mj.mj_step(self.model, self.data)
-            self._steps += 1
-            if self._intact:
-                self._check_tears()
+        while n > 0:
+            k = min(n, self._record_every - self._steps % self._record_every)
+            self.mj.mj_step(self.model, self.data, nstep=k)
+            self._steps += k
+            n -= k
             if self._steps % self._record_every == 0:
+                if self._intact:
+                    self._check_tears()
                 self._record()
                 self._check_collisions()
         self.step_seconds += time.perf_counter() - t0
