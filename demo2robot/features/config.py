@@ -6,8 +6,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from demo2robot.features.upsample import Upsampler
-
+Upsampler = Literal["bilinear", "jbu"]  # here, not in upsample.py: checking a recipe needs no torch
 FeatureKind = Literal["auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric"]
 FEATURE_KINDS: tuple[str, ...] = ("auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric")
 GEOMETRIC_KINDS = ("hks", "wks", "geometric")

@@ -9,14 +9,12 @@ the full-resolution grid.
 
 from __future__ import annotations
 
-from typing import Literal
-
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from demo2robot.features.config import Upsampler
 
-Upsampler = Literal["bilinear", "jbu"]
 JBU_RADIUS = 2  # cells each side: a 4x4 neighbourhood
 JBU_SIGMA_SPACE = 1.0  # cells
 JBU_SIGMA_RANGE = 0.15  # in the Lab units of backbones.imageops.to_lab
