@@ -240,7 +240,7 @@ def train(
     out_dim: int = typer.Option(512, help="output feature channels"),
     preservation: float = typer.Option(0.1, help="preservation-loss weight (0: the ablation)"),
     posenc: int = typer.Option(0, help="octaves of the xyz positional encoding in the input (the paper: 6)"),
-    instances: int = typer.Option(12, help="synthetic training instances per category (2 of them validate)"),
+    instances: int = typer.Option(14, help="synthetic training instances per category (4 of them validate)"),
     categories: Optional[str] = typer.Option(None, help="comma-separated synthetic categories (default: every non-held-out one)"),
     weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder, for --backbone dinov2-*"),
     resolution: int = typer.Option(384, help="render size in pixels"),
@@ -276,7 +276,7 @@ def train(
 
         def epoch_done(log) -> None:
             bar.console.print(f"epoch {log.epoch}: semantic {log.semantic:.4f}, preservation {log.preservation:.4f}, "
-                              f"validation AUC {log.val_auc:.4f} ({log.seconds:.0f} s)")
+                              f"validation AUC {log.val_auc:.4f}, diffusing channels per block {log.diffusing} ({log.seconds:.0f} s)")
 
         try:
             result = run_training(dataset, config, report, epoch_done)
@@ -795,39 +795,35 @@ def execute(
     """The whole workflow: demo -> scan -> match -> keypoints -> grasps -> IK -> plan -> check -> stream.
 
     Exit code 3: the run stopped after motion began, or (--sim physics) a success criterion failed."""
-    from demo2robot.recipes.executor import plan_recipe
-    from demo2robot.recipes.run import RunAborted, execute_plan, prepare_run, summary
-    from demo2robot.recipes.schema import load_recipe
-    from demo2robot.robot.arms.connect import close_arms, connect_arms, parse_arm_addresses
-    from demo2robot.robot.calibration import load_calibration
-    from demo2robot.robot.planner import arm_setup
-    from demo2robot.viz.execution import render_plan
-    from demo2robot.viz.foxglove_layout import write_run_layout
+    from demo2robot.recipes.validate import check_recipe
 
     if sim not in (None, "physics"):
         raise InputError(None, f"--sim must be 'physics' (got {sim!r}; --dry-run is the kinematic check)")
     if sim and arm_ip:
         raise InputError(None, "--sim physics moves no real arm: drop --arm")
-    rec = load_recipe(recipe)
-    cal = load_calibration(rec.path(rec.calibration))
+    checked = check_recipe(recipe)  # the recipe and its calibration, every problem at once
+    rec, cal = checked.recipe, checked.calibration
+    # only now the planning stack (4 s of imports): a recipe's mistakes are said in a second
+    from demo2robot.recipes.executor import plan_recipe
+    from demo2robot.recipes.run import RunAborted, execute_plan, prepare_run, summary
+    from demo2robot.robot.arms.connect import close_arms, connect_arms, parse_arm_addresses
+    from demo2robot.robot.planner import arm_setup
+    from demo2robot.viz.execution import render_plan
+    from demo2robot.viz.foxglove_layout import write_run_layout
     used = sorted({s.arm for s in rec.steps})
-    wrong = [f"step {s.name!r}: arm {s.arm!r} is not in {rec.path(rec.calibration).name} (it has "
-             f"{', '.join(sorted(cal.arms))})" for s in rec.steps if s.arm not in cal.arms]
-    if wrong:
-        raise InputError(recipe, "; ".join(wrong))
     addresses = parse_arm_addresses(arm_ip, {a: arm_setup(a, cal) for a in used})
     log = log or Path("outputs") / rec.task / ("physics.mcap" if sim else "run.mcap")
     if log.suffix.lower() != ".mcap":
         raise InputError(log, "run log must end in .mcap")
     if sim:
-        return _execute_physics(rec, cal, log, as_json)
+        return _execute_physics(rec, cal, log, as_json, checked.demo)
     if not dry_run:
         missing = [a for a in used if a not in addresses]
         if missing:
             raise InputError(None, f"real arms need an address: --arm {missing[0]}=ADDRESS (or use --dry-run)")
     t0 = time.perf_counter()
     with counter_progress("execute") as report:
-        plan = plan_recipe(rec, cal, report)  # every sample of every arm is checked here
+        plan = plan_recipe(rec, cal, report, checked.demo)  # every sample of every arm is checked here
     arms = connect_arms(plan.arms, addresses, dry_run)  # reading only: nothing moves yet
     try:
         start = prepare_run(plan, cal, arms)  # actual states; checked moves to the plan's start
@@ -862,7 +858,7 @@ def execute(
                    f"{arms_text}; log {log} (Foxglove layout {layout}), picture {picture}")
 
 
-def _execute_physics(rec, cal, log: Path, as_json: bool) -> None:
+def _execute_physics(rec, cal, log: Path, as_json: bool, demo=None) -> None:
     from demo2robot.physics.run import run_physics
     from demo2robot.recipes.executor import plan_recipe
     from demo2robot.recipes.run import summary
@@ -876,7 +872,7 @@ def _execute_physics(rec, cal, log: Path, as_json: bool) -> None:
         check_names(rec, truth)
     t0 = time.perf_counter()
     with counter_progress("execute --sim physics") as report:
-        plan = plan_recipe(rec, cal, report)
+        plan = plan_recipe(rec, cal, report, demo)
         report("physics")
         outcome = run_physics(plan, cal, rec.path(rec.target), log, start_ns=time.time_ns(),
                               strip=log.with_name(log.stem + "_strip.png"))

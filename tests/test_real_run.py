@@ -135,7 +135,7 @@ def _cli(monkeypatch, plan, rig, answer, log):
     import demo2robot.robot.arms.connect as connect
     from demo2robot import cli
     arms = rig.arms()
-    monkeypatch.setattr(executor, "plan_recipe", lambda rec, cal, progress=None: plan)
+    monkeypatch.setattr(executor, "plan_recipe", lambda rec, cal, progress=None, demo=None: plan)
     monkeypatch.setattr(connect, "connect_arm", lambda name, setup, address, dry_run: arms[name])
     monkeypatch.setattr(sys, "stdin", io.StringIO(answer))
     monkeypatch.setattr(sys, "argv", ["demo2robot", "execute", str(RECIPE), "--arm", "ur5=127.0.0.1", "--arm", "a1=ros2",

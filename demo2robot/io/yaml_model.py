@@ -1,10 +1,12 @@
 """YAML files validated by a pydantic model: one line that names the file and every problem in it,
-each with its line, its place (a recipe step by name), and for an unknown key the likely intended one."""
+each with its line, its place (a recipe step by name), and for an unknown key the likely intended one.
+A caller with checks of its own (recipes/validate.py) adds its problems to the model's before saying them."""
 
 from __future__ import annotations
 
 import difflib
 import typing
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
 
@@ -15,28 +17,63 @@ from demo2robot.errors import InputError
 M = TypeVar("M", bound=BaseModel)
 
 
-def load_yaml_model(path: str | Path, model: type[M], what: str) -> M:
+@dataclass
+class YamlFile:
+    """A parsed YAML file: its data, and its node tree for the line of any place in it."""
+    path: Path
+    data: object
+    root: object  # yaml.Node, or None for an empty file
+
+    def line(self, loc: tuple) -> int | None:
+        return _line(self.root, loc)
+
+    def place(self, loc: tuple) -> str:
+        return _place(self.data, loc)
+
+
+Problem = tuple  # (line or None, text): sorted by line, said as "line N: text"
+
+
+def read_yaml(path: str | Path, what: str) -> YamlFile:
+    """The file's data and nodes; a missing file or a YAML syntax error is the one problem said."""
     import yaml
     path = Path(path)
     if not path.is_file():
         raise InputError(path, f"no such {what}")
     text = path.read_text()
     try:
-        data = yaml.safe_load(text)
-        root = yaml.compose(text)
+        return YamlFile(path, yaml.safe_load(text), yaml.compose(text))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"line {mark.line + 1}: " if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise InputError(path, f"not valid YAML ({where}{problem})") from None
+
+
+def validate_yaml(doc: YamlFile, model: type[M]) -> tuple[M | None, list[Problem]]:
+    """The model, or None and every problem the model finds in the file."""
     try:
-        return model.model_validate(data)
+        return model.model_validate(doc.data), []
     except ValidationError as exc:
-        raise InputError(path, "; ".join(describe_errors(exc, data, root, model))) from None
+        return None, describe_errors(exc, doc.data, doc.root, model)
 
 
-def describe_errors(exc: ValidationError, data, root, model: type[BaseModel]) -> list[str]:
-    """Every problem, in file order; an unknown key beside a missing one is one misspelling."""
+def say_problems(problems: list[Problem]) -> str:
+    """In file order, one line: 'line 3: ...; line 12: ...'."""
+    ordered = sorted(problems, key=lambda p: (p[0] is None, p[0] or 0))
+    return "; ".join(f"line {line}: {text}" if line else text for line, text in ordered)
+
+
+def load_yaml_model(path: str | Path, model: type[M], what: str) -> M:
+    doc = read_yaml(path, what)
+    value, problems = validate_yaml(doc, model)
+    if problems:
+        raise InputError(doc.path, say_problems(problems))
+    return value
+
+
+def describe_errors(exc: ValidationError, data, root, model: type[BaseModel]) -> list[Problem]:
+    """Every problem with its line; an unknown key beside a missing one is one misspelling."""
     errors = exc.errors()
     missing: dict[tuple, list[str]] = {}
     for e in errors:
@@ -64,8 +101,7 @@ def describe_errors(exc: ValidationError, data, root, model: type[BaseModel]) ->
                 out.append((_line(root, loc[:-1]), f"{_place(data, loc)}: missing (required)"))
         else:
             out.append((_line(root, loc), f"{_place(data, loc)}: {e['msg']}"))
-    out.sort(key=lambda x: (x[0] is None, x[0] or 0))
-    return [f"line {line}: {m}" if line else m for line, m in out]
+    return out
 
 
 def _place(data, loc: tuple) -> str:

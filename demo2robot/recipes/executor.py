@@ -21,11 +21,12 @@ from demo2robot.io.formats import open_recording  # any input format: bags and f
 from demo2robot.matching.contact_transfer import CandidateMap, KeypointTransfer, candidate_maps, transfer_contact
 from demo2robot.perception.demo import Demo, process_demo
 from demo2robot.perception.frames import PerceptionConfig
-from demo2robot.perception.outputs import MESH_SUFFIXES, read_demo, read_scanned_mesh
+from demo2robot.perception.outputs import MESH_SUFFIXES, read_scanned_mesh
 from demo2robot.perception.scan import Scan, process_scan
 from demo2robot.recipes.frames import scan_in_world
 from demo2robot.recipes.stage_cache import cached_stage
 from demo2robot.recipes.schema import Recipe, Step
+from demo2robot.recipes.validate import check_contacts, known_demo
 from demo2robot.robot.calibration import Calibration
 from demo2robot.robot.clearance import check_arm_clearance
 from demo2robot.robot.obstacles import Carried, SceneState, check_carried, check_scene, scene_obstacles
@@ -106,18 +107,24 @@ def _moved(T: np.ndarray, move) -> np.ndarray:
     return out
 
 
-def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
+def demo_stage(recipe: Recipe, config: PerceptionConfig) -> Demo:
+    """The processed demo folder, the stage cache's entry, or perception run on the recording."""
+    path = recipe.path(recipe.demo)
+    demo = known_demo(path, config)
+    if demo is None:
+        demo, _ = cached_stage("demo", [path], config, lambda: process_demo(open_recording(path), config))
+    return demo
+
+
+def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | None = None) -> Plan:
+    """`demo`: the recipe's demo where the caller knows it already (validate.check_recipe)."""
     say = progress or (lambda stage: None)
     say("processing the demo")
     config = PerceptionConfig()
-    demo_path, target_path = recipe.path(recipe.demo), recipe.path(recipe.target)
-    if (demo_path / "contacts.json").is_file():
-        demo = read_demo(demo_path)
-        log.info("demo: the processed demo folder %s (no perception run)", demo_path)
-    else:
-        demo, reused = cached_stage("demo", [demo_path], config, lambda: process_demo(open_recording(demo_path), config))
-        if reused:
-            log.info("demo: reused the processed %s (same recording, settings and code)", demo_path.name)
+    target_path = recipe.path(recipe.target)
+    if demo is None:
+        demo = demo_stage(recipe, config)
+    check_contacts(recipe, demo)  # a wrong index fails now, not after the scan and matching
     say("scanning the target")
 
     def scan_target():
@@ -141,8 +148,6 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None) -> Plan:
     maps: dict[tuple[int, int], dict[str, CandidateMap]] = {}
     clock, steps = 0.0, []
     for step in recipe.steps:
-        if step.contact >= len(demo.contacts):
-            raise PlanRejected(f"step {step.name!r}: contact {step.contact}, but the demo has {len(demo.contacts)}")
         contact = demo.contacts[step.contact]
         template = demo.templates[contact.object]
         t_index = choose_target(scan, template, step.target_object)

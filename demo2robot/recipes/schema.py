@@ -9,7 +9,6 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from demo2robot.errors import InputError
 from demo2robot.recipes.success import Criterion, PhysicsOptions
 
 
@@ -105,13 +104,6 @@ class Recipe(BaseModel):
 
 
 def load_recipe(path: str | Path) -> Recipe:
-    from demo2robot.io.yaml_model import load_yaml_model
-    path = Path(path)
-    recipe = load_yaml_model(path, Recipe, "recipe")
-    recipe.source = path.resolve()
-    for name in ("demo", "target", "calibration"):
-        p = recipe.path(getattr(recipe, name))
-        # demo and target may be folders (a processed demo, a ROS 2 bag, frames); the calibration is a file
-        if not (p.is_file() or (name != "calibration" and p.is_dir())):
-            raise InputError(path, f"{name} file {p} does not exist")
-    return recipe
+    """The recipe and its input files checked (recipes/validate.py: with its calibration and demo too)."""
+    from demo2robot.recipes.validate import read_recipe
+    return read_recipe(path)

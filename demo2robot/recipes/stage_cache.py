@@ -59,19 +59,36 @@ def stage_key(kind: str, inputs: list, settings: object) -> str:
     return h.hexdigest()[:32]
 
 
+def _entry(kind: str, inputs: list, settings: object) -> Path | None:
+    root = cache_dir()
+    return None if root is None else root / "stages" / kind / f"{stage_key(kind, inputs, settings)}.pkl"
+
+
+def _read(path: Path | None):
+    """The entry's value, or None when there is none (a corrupt or unreadable one counts as none)."""
+    if path is None or not path.exists():
+        return None
+    try:
+        with open(path, "rb") as fh:
+            return pickle.load(fh)
+    except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError):
+        return None
+
+
+def lookup_stage(kind: str, inputs: list, settings: object):
+    """The stage's kept result, or None: what a recipe check may know before any stage runs."""
+    return _read(_entry(kind, inputs, settings))
+
+
 def cached_stage(kind: str, inputs: list, settings: object, compute: Callable[[], T]) -> tuple[T, bool]:
     """(result, whether it came from the cache). A corrupt or unreadable entry is recomputed."""
-    root = cache_dir()
-    if root is None:
-        return compute(), False
-    path = root / "stages" / kind / f"{stage_key(kind, inputs, settings)}.pkl"
-    if path.exists():
-        try:
-            with open(path, "rb") as fh:
-                return pickle.load(fh), True
-        except (OSError, EOFError, pickle.UnpicklingError, AttributeError, ImportError):
-            pass
+    path = _entry(kind, inputs, settings)
+    kept = _read(path)
+    if kept is not None:  # no stage's result is None
+        return kept, True
     value = compute()
+    if path is None:
+        return value, False
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
@@ -79,5 +96,5 @@ def cached_stage(kind: str, inputs: list, settings: object, compute: Callable[[]
             pickle.dump(value, fh, protocol=pickle.HIGHEST_PROTOCOL)
         os.replace(tmp, path)  # readers never see a half-written entry
     except (OSError, pickle.PicklingError, TypeError, AttributeError):
-        log.info("could not keep the %s stage in the cache (%s)", kind, root)
+        log.info("could not keep the %s stage in the cache (%s)", kind, path.parent.parent.parent)
     return value, False
