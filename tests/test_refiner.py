@@ -10,7 +10,7 @@ from demo2robot.errors import InputError
 from demo2robot.geometry.gradients import tangent_frames, tangent_gradients
 from demo2robot.geometry.spectral import spectral_basis
 from demo2robot.refine.checkpoint import load_checkpoint, save_checkpoint
-from demo2robot.refine.diffusionnet import MeshOperators
+from demo2robot.refine.diffusionnet import MeshOperators, SpectralDiffusion
 from demo2robot.refine.model import Refiner, RefinerConfig, refiner_inputs
 from demo2robot.training.losses import preservation_loss, semantic_distance_loss
 
@@ -51,6 +51,25 @@ def test_refiner_output_is_unit_length_and_rotation_invariant(bumpy):
     basis_r, ops_r = ops_of(vr, f)
     out_r = model.features(refiner_inputs(lifted, basis_r, vr, config), ops_r)
     assert np.abs(out - out_r).max() < 2e-3  # intrinsic operators, tangent-frame invariant gradient features
+
+
+def test_a_diffusion_time_pushed_below_zero_comes_back(bumpy):
+    """A step that sends a time below 0 must not kill the channel: the gradient at 0 still flows."""
+    v, f = bumpy
+    _, ops = ops_of(v, f)
+    d = SpectralDiffusion(2)
+    x = torch.as_tensor(v[:, :2], dtype=torch.float32)
+    want = d.__class__(2)
+    with torch.no_grad():
+        want.time[:] = 0.05
+        target = want(x, ops)
+        d.time[:] = -0.3  # as a too-large step leaves it
+    opt = torch.optim.Adam(d.parameters(), lr=0.005)
+    for _ in range(60):
+        opt.zero_grad()
+        ((d(x, ops) - target) ** 2).sum().backward()
+        opt.step()
+    assert torch.allclose(d.time, want.time, atol=0.01)
 
 
 def test_positional_encoding_makes_it_pose_dependent(bumpy):

@@ -49,15 +49,20 @@ def _sparse(m: sp.spmatrix) -> torch.Tensor:
 
 
 class SpectralDiffusion(nn.Module):
-    """Heat diffusion of each channel for a learned time (clamped at 0: t = 0 is the identity)."""
+    """Heat diffusion of each channel for a learned time t >= 0 (t = 0 is the identity)."""
 
     def __init__(self, width: int):
         super().__init__()
         self.time = nn.Parameter(torch.zeros(width))
 
     def forward(self, x: torch.Tensor, ops: MeshOperators) -> torch.Tensor:
+        # a time that a step pushed below 0 goes back onto 0, where its gradient still flows (Sharp et
+        # al. do the same); clamping inside the graph gave such a channel zero gradient for ever, and
+        # the first checkpoint never diffused in 60 % of its channels
+        with torch.no_grad():
+            self.time.clamp_(min=0.0)
         spec = ops.evecs.T @ (ops.mass[:, None] * x)  # (k, C)
-        decay = torch.exp(-ops.evals[:, None] * self.time.clamp_min(0.0)[None, :])
+        decay = torch.exp(-ops.evals[:, None] * self.time[None, :])
         return ops.evecs @ (decay * spec)
 
 
@@ -86,6 +91,11 @@ class DiffusionBlock(nn.Module):
     def forward(self, x: torch.Tensor, ops: MeshOperators) -> torch.Tensor:
         xd = self.diffusion(x, ops)
         return x + self.mlp(torch.cat([x, xd, self.gradients(xd, ops)], dim=1))
+
+
+def diffusing_channels(model: nn.Module) -> list[int]:
+    """Per diffusion block, how many channels diffuse at all (a learned time above 0)."""
+    return [int((m.time > 0).sum()) for m in model.modules() if isinstance(m, SpectralDiffusion)]
 
 
 class DiffusionNet(nn.Module):

@@ -12,7 +12,7 @@ from demo2robot.datasets.synthetic.categories import CATEGORIES
 from demo2robot.datasets.synthetic.generate import GENERATOR_VERSION, generate_dataset
 
 TRAIN_SEED = 1  # the benchmark uses seed 0
-VAL_INSTANCES = 2
+VAL_INSTANCES = 4  # per category: 12 ordered pairs without self-pairs to choose by
 
 
 def training_root(instances: int, seed: int = TRAIN_SEED) -> Path:
@@ -20,7 +20,7 @@ def training_root(instances: int, seed: int = TRAIN_SEED) -> Path:
     return base / "datasets" / f"synthetic-train-v{GENERATOR_VERSION}-s{seed}-n{instances}"
 
 
-def synthetic_training_set(instances: int = 12, seed: int = TRAIN_SEED, categories: list[str] | None = None,
+def synthetic_training_set(instances: int = 14, seed: int = TRAIN_SEED, categories: list[str] | None = None,
                            progress: Callable[[str], None] | None = None) -> DenseCorr3D:
     names = categories or [n for n, c in CATEGORIES.items() if not c.held_out]
     held = [n for n in names if CATEGORIES[n].held_out]

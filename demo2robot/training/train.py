@@ -27,6 +27,7 @@ from demo2robot.features.backbones.base import make_backbone
 from demo2robot.matching.fmap import entropy_samples_of
 from demo2robot.matching.matcher import MatchConfig, MatchInput, match_inputs
 from demo2robot.refine.checkpoint import save_checkpoint
+from demo2robot.refine.diffusionnet import diffusing_channels
 from demo2robot.refine.model import Refiner, RefinerConfig
 from demo2robot.training.losses import pair_distances, preservation_loss, semantic_distance_loss
 from demo2robot.training.samples import Augmentation, Sample, make_sample
@@ -71,6 +72,7 @@ class EpochLog:
     preservation: float
     val_auc: float
     seconds: float
+    diffusing: list[int] = field(default_factory=list)  # channels per block with a time above 0
 
 
 @dataclass
@@ -147,7 +149,8 @@ def batches(pool: list[Sample], batch: int, rng: np.random.Generator) -> list[li
 
 
 class Validator:
-    """Validation AUC with the bench's own scoring: ordered pairs within each category's val instances."""
+    """Validation AUC with the bench's own scoring: ordered pairs of distinct val instances within each
+    category (a self-pair scores near 1 and only shrinks the differences the choice is made on)."""
 
     def __init__(self, instances: list[Instance], extractor: Extractor, model_config: RefinerConfig):
         self.samples = [make_sample(i, extractor, None).with_inputs(model_config) for i in instances]
@@ -172,12 +175,13 @@ class Validator:
         for members in by_cat.values():
             curves = []
             for a in members:
-                for b in members:
+                for b in (m for m in members if m != a):
                     t2s = match_inputs(inputs[a], inputs[b], self.config).target_to_source
                     ia, ib = self.instances[a], self.instances[b]
                     curves.append(auc_of(semantic_scorer(ia, ib, self.dists[ia.id])(t2s)))
-            scores.append(float(np.mean(curves)))
-        return float(np.mean(scores))
+            if curves:
+                scores.append(float(np.mean(curves)))
+        return float(np.mean(scores)) if scores else float("nan")
 
 
 def train(dataset: DenseCorr3D, config: TrainConfig, report: Report | None = None,
@@ -214,7 +218,7 @@ def train(dataset: DenseCorr3D, config: TrainConfig, report: Report | None = Non
                 report(f"epoch {epoch}/{config.epochs} semantic {sem_sum / n:.3f} preservation {pres_sum / n:.3f}",
                        step + 1, len(plan))
         val = validator(model)
-        log = EpochLog(epoch, sem_sum / n, pres_sum / n, val, time.perf_counter() - t0)
+        log = EpochLog(epoch, sem_sum / n, pres_sum / n, val, time.perf_counter() - t0, diffusing_channels(model))
         result.epochs.append(log)
         if epoch_done:
             epoch_done(log)
