@@ -61,14 +61,19 @@ def test_report_json_has_exactly_the_contract_shape(dataset, tmp_path):
     assert set(data["methods"]) == {"demo2robot", "nn", "hungarian", "demo2robot-no-entropy",
                                     "demo2robot-no-sum-to-1", "demo2robot-no-new-terms", "demo2robot-no-zoomout"}
     for rep in data["methods"].values():
-        assert set(rep) == {"all", "held_out", "categories", "sec_per_pair"}
+        assert set(rep) == {"all", "held_out", "categories", "sec_per_pair", "all_with_self", "held_out_with_self"}
         assert set(rep["all"]) == {"auc", "err"} and set(rep["held_out"]) == {"auc", "err"}
         assert set(rep["categories"]) == {"mug", "eggplant"}
         for cat in rep["categories"].values():
-            assert set(cat) == {"auc", "err", "pairs"} and cat["pairs"] == 4  # 2 x 2 ordered pairs
+            # the headline: 2 x 1 ordered pairs of distinct shapes; the paper's 2 x 2 beside it
+            assert set(cat) == {"auc", "err", "pairs", "self_pairs", "with_self"}
+            assert cat["pairs"] == 2 and cat["self_pairs"] == 2
             assert 0 <= cat["auc"] <= 1 and cat["err"] >= 0
+            # a shape matched to itself scores near 1: leaving it out can only lower the score here
+            assert cat["with_self"]["auc"] >= cat["auc"]
         assert rep["sec_per_pair"] > 0
-    assert "| **All** |" in markdown(result)
+    text = markdown(result)
+    assert "| **All** | 4 |" in text and "| All, n^2 (self-pairs in) | 8 |" in text
 
 
 def test_bench_on_a_pair_list_via_cli(tmp_path):

@@ -93,17 +93,20 @@ def test_dinov2_without_weights_exits_2_with_instructions(mugs, tmp_path, monkey
     assert len(proc.stderr.strip().splitlines()) == 1
 
 
-def test_dinov2_from_a_folder_runs_without_a_refiner(mugs, tmp_path):
+def test_auto_with_dinov2_but_no_refiner_runs_and_warns(mugs, tmp_path):
     from transformers import Dinov2Config, Dinov2Model
 
     folder = tmp_path / "dino"
     Dinov2Model(Dinov2Config(hidden_size=32, num_hidden_layers=1, num_attention_heads=2, intermediate_size=64)).save_pretrained(folder)
-    proc = run_cli("match", *mugs, "--out", tmp_path / "m.npz", "--features", "dinov2", "--weights", folder,
+    proc = run_cli("match", *mugs, "--out", tmp_path / "m.npz", "--features", "auto", "--weights", folder,
                    "--vertices", 300, "--resolution", 112, "--json")
     assert proc.returncode == 0, proc.stderr
     s = json.loads(proc.stdout)
     assert s["features"]["backbone"] == "dinov2-base" and s["features"]["refiner"] is None
-    assert "no refiner checkpoint ships for backbone dinov2-base" in proc.stderr
+    # the paper's weakest ablation is never taken silently: on stderr and in the JSON, with the way out
+    (warning,) = s["features"]["warnings"]
+    assert "weakest ablation" in warning and "demo2robot train --backbone dinov2-base --weights DIR" in warning
+    assert warning in proc.stderr
 
 
 def test_uncoloured_mesh_falls_back_to_shading_with_a_warning(tmp_path):
@@ -121,10 +124,16 @@ def test_uncoloured_mesh_falls_back_to_shading_with_a_warning(tmp_path):
 def test_color_transfer_writes_a_coloured_simplified_target(mugs, tmp_path):
     a, b = mugs
     out, png = tmp_path / "c.ply", tmp_path / "c.png"
-    proc = run_cli("color-transfer", a, b, "--out", out, "--png", png, "--vertices", 600)
+    # match's feature options take effect here too, and --json is the one thing on stdout
+    proc = run_cli("color-transfer", a, b, "--out", out, "--png", png, "--vertices", 600, "--json", "--no-refiner",
+                   "--views", 3, "--resolution", 128, "--upsample", "jbu")
     assert proc.returncode == 0, proc.stderr
+    s = json.loads(proc.stdout)
+    assert s["features"] == {"kind": "colour", "backbone": "colour", "refiner": None, "upsample": "jbu", "views": 3,
+                             "resolution": 128}
+    assert s["output"] == str(out) and s["picture"] == str(png) and set(s["timings"]) >= LEARNED_STAGES
     colored = load_mesh(out)
-    assert colored.n_vertices <= 600 and colored.vertex_colors is not None
+    assert colored.n_vertices == s["vertices"]["output"] <= 600 and colored.vertex_colors is not None
     src = load_mesh(a)
     # every transferred colour is one of the source's colours (up to PLY's 8-bit rounding)
     d = np.abs(colored.vertex_colors[:, None, :] - src.vertex_colors[None, ::7, :]).max(-1).min(1)

@@ -2,7 +2,9 @@
 
 Suites: `synthetic` (generated into the cache when missing), `densecorr3d` (a folder in that
 layout) and a pair list. DenseCorr3D-style suites take all ordered pairs of test instances
-within a category (self-pairs included, n^2 as in the paper), match the `simple_mesh` files
+within a category and report two scores: the headline without self-pairs (n(n-1): a shape matched
+to itself scores near 1, a quarter of the pairs of a 4-instance category, and shrinks every
+difference), and beside it the paper's n^2 with self-pairs. They match the `simple_mesh` files
 without further remeshing, and score on simple_mesh with its groups.txt: the geodesic distance
 from the predicted source vertex to the nearest vertex of the target vertex's true group, over
 sqrt(source area). Pair lists are matched like `demo2robot match` (remeshed to 2000) and scored
@@ -24,7 +26,7 @@ from demo2robot.datasets.densecorr3d import DenseCorr3D, Instance
 from demo2robot.evaluation.methods import BenchMethod
 from demo2robot.features.config import FeatureConfig
 from demo2robot.geometry.mesh import Mesh
-from demo2robot.evaluation.metrics import accuracy_curve, distance_to_groups, geodesic_errors, semantic_errors
+from demo2robot.evaluation.metrics import AUC_THRESHOLDS, accuracy_curve, distance_to_groups, geodesic_errors, semantic_errors
 from demo2robot.evaluation.pairs import ground_truth_rows, read_pairs
 from demo2robot.io.meshes import load_mesh
 from demo2robot.matching.matcher import MatchConfig, MatchInput, prepare_input
@@ -40,14 +42,19 @@ class Score(BaseModel):
 
 
 class CategoryScore(Score):
-    pairs: int
+    pairs: int  # without self-pairs
+    self_pairs: int = 0
+    # the paper's n^2 protocol, self-pairs included (None for pair lists: no self-pairs there)
+    with_self: Score | None = None
 
 
 class MethodReport(BaseModel):
-    all: Score
+    all: Score  # categories averaged, pairs without self-pairs
     held_out: Score
     categories: dict[str, CategoryScore]
     sec_per_pair: float
+    all_with_self: Score | None = None  # the same with self-pairs (n^2), for comparison with the paper
+    held_out_with_self: Score | None = None
 
 
 class BenchReport(BaseModel):
@@ -61,12 +68,14 @@ class _Tally:
 
     curves: dict[str, list[np.ndarray]] = field(default_factory=dict)
     errs: dict[str, list[float]] = field(default_factory=dict)
+    self_pair: dict[str, list[bool]] = field(default_factory=dict)
     seconds: float = 0.0
     pairs: int = 0
 
-    def add(self, category: str, errors: np.ndarray, seconds: float) -> None:
+    def add(self, category: str, errors: np.ndarray, seconds: float, self_pair: bool = False) -> None:
         self.curves.setdefault(category, []).append(accuracy_curve(errors))
         self.errs.setdefault(category, []).append(float(errors.mean()) if errors.size else float("nan"))
+        self.self_pair.setdefault(category, []).append(self_pair)
         self.seconds += seconds
         self.pairs += 1
 
@@ -78,23 +87,38 @@ class BenchResult:
     held_out: set[str]
 
 
+def _score(curves: list[np.ndarray], errs: list[float]) -> Score:
+    if not curves:
+        return Score(auc=float("nan"), err=float("nan"))
+    return Score(auc=float(np.mean(curves, axis=0).mean()), err=100 * float(np.nanmean(errs)))
+
+
+def _pooled(scores: dict[str, Score], names) -> Score:
+    names = [n for n in names if n in scores]
+    if not names:
+        return Score(auc=float("nan"), err=float("nan"))
+    return Score(auc=float(np.mean([scores[n].auc for n in names])), err=float(np.mean([scores[n].err for n in names])))
+
+
 def _summarise(tally: _Tally, held_out: set[str], extra_seconds: float) -> tuple[MethodReport, np.ndarray]:
-    cats = {}
-    cat_curves = {}
+    """Per category and pooled: pairs without self-pairs (the headline), and all n^2 beside them when
+    there were self-pairs. The curve is the headline's, averaged over categories."""
+    cats, cat_curves, with_self = {}, {}, {}
     for cat, curves in tally.curves.items():
-        curve = np.mean(curves, axis=0)
-        cat_curves[cat] = curve
-        cats[cat] = CategoryScore(auc=float(curve.mean()), err=100 * float(np.nanmean(tally.errs[cat])), pairs=len(curves))
-
-    def pooled(names):
-        names = [n for n in names if n in cats]
-        if not names:
-            return Score(auc=float("nan"), err=float("nan"))
-        return Score(auc=float(np.mean([cats[n].auc for n in names])), err=float(np.mean([cats[n].err for n in names])))
-
-    all_curve = np.mean(list(cat_curves.values()), axis=0)
-    report = MethodReport(all=pooled(list(cats)), held_out=pooled(sorted(held_out)), categories=cats,
-                          sec_per_pair=(tally.seconds + extra_seconds) / max(tally.pairs, 1))
+        others = [k for k, own in enumerate(tally.self_pair[cat]) if not own]
+        head = _score([curves[k] for k in others], [tally.errs[cat][k] for k in others])
+        both = _score(curves, tally.errs[cat]) if len(others) < len(curves) else None
+        if both is not None:
+            with_self[cat] = both
+        cats[cat] = CategoryScore(auc=head.auc, err=head.err, pairs=len(others), self_pairs=len(curves) - len(others),
+                                  with_self=both)
+        if others:
+            cat_curves[cat] = np.mean([curves[k] for k in others], axis=0)
+    all_curve = np.mean(list(cat_curves.values()), axis=0) if cat_curves else np.full(len(AUC_THRESHOLDS), np.nan)
+    report = MethodReport(all=_pooled(cats, list(cats)), held_out=_pooled(cats, sorted(held_out)), categories=cats,
+                          sec_per_pair=(tally.seconds + extra_seconds) / max(tally.pairs, 1),
+                          all_with_self=_pooled(with_self, list(with_self)) if with_self else None,
+                          held_out_with_self=_pooled(with_self, sorted(held_out)) if with_self else None)
     return report, all_curve
 
 
@@ -106,13 +130,14 @@ def _run(suite: str, jobs, methods: dict[str, BenchMethod], held_out: set[str], 
     """jobs: iterable of (category, label, source MeshRef, target MeshRef, scorer(t2s) -> errors)."""
     tallies = {name: _Tally() for name in methods}
     for category, label, a, b, scorer in jobs:
+        own = a[0] == b[0]  # a shape matched to itself
         for name, method in methods.items():
             if report:
                 report(f"{category}: {label} [{name}]")
             src, tgt = prepared.get(method.features, *a), prepared.get(method.features, *b)
             t0 = time.perf_counter()
             t2s = method.run(src, tgt)
-            tallies[name].add(category, scorer(t2s), time.perf_counter() - t0)
+            tallies[name].add(category, scorer(t2s), time.perf_counter() - t0, own)
     reports, curves = {}, {}
     for name, tally in tallies.items():
         # per-mesh preparation (remesh, operators, features) is shared by the pairs; pyFM builds its own bases inside its time

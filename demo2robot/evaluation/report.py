@@ -12,6 +12,9 @@ from demo2robot.evaluation.bench import BenchReport, BenchResult
 from demo2robot.io.atomic import atomic_output
 
 
+BOLD = ("All", "Held-out")  # the headline rows: pairs without self-pairs
+
+
 def _rows(result: BenchResult) -> list[tuple[str, dict[str, tuple[float, float]], int | None]]:
     """(row label, {method: (auc, err)}, pairs) for each category, then All and Held-out."""
     methods = result.report.methods
@@ -24,6 +27,11 @@ def _rows(result: BenchResult) -> list[tuple[str, dict[str, tuple[float, float]]
     rows.append(("All", {m: (r.all.auc, r.all.err) for m, r in methods.items()}, sum(c.pairs for c in first.categories.values())))
     if result.held_out:
         rows.append(("Held-out", {m: (r.held_out.auc, r.held_out.err) for m, r in methods.items()}, None))
+    if first.all_with_self is not None:  # the paper's n^2 protocol beside the headline
+        n2 = sum(c.pairs + c.self_pairs for c in first.categories.values())
+        rows.append(("All, n^2 (self-pairs in)", {m: (r.all_with_self.auc, r.all_with_self.err) for m, r in methods.items()}, n2))
+        if result.held_out:
+            rows.append(("Held-out, n^2", {m: (r.held_out_with_self.auc, r.held_out_with_self.err) for m, r in methods.items()}, None))
     return rows
 
 
@@ -41,7 +49,7 @@ def rich_table(result: BenchResult) -> Table:
     for label, scores, pairs in _rows(result):
         cells = [label, "" if pairs is None else str(pairs)]
         cells += [f"{_fmt(scores[m][0], 3)} / {_fmt(scores[m][1], 2)}" for m in result.report.methods]
-        table.add_row(*cells, style="bold" if label in ("All", "Held-out") else None)
+        table.add_row(*cells, style="bold" if label in BOLD else None)
     table.add_row("s / pair", "", *[_fmt(r.sec_per_pair, 2) for r in result.report.methods.values()])
     return table
 
@@ -52,7 +60,7 @@ def markdown(result: BenchResult) -> str:
     sep = "|" + "---|" * (2 + 2 * len(methods))
     lines = [head, sep]
     for label, scores, pairs in _rows(result):
-        bold = label in ("All", "Held-out")
+        bold = label in BOLD
         cells = [f"**{label}**" if bold else label, "" if pairs is None else str(pairs)]
         for m in methods:
             cells += [_fmt(scores[m][0], 3), _fmt(scores[m][1], 2)]

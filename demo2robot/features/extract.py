@@ -42,6 +42,7 @@ class FeaturesUsed(BaseModel):
     upsample: str | None = None
     views: int | None = None
     resolution: int | None = None
+    warnings: list[str] = []  # also logged: what a user should know about this choice
 
 
 @dataclass
@@ -112,19 +113,23 @@ def _resolve(config_json: str) -> Extractor:
         kind = "dinov2" if available(config.dinov2_size, config.weights) else OFFLINE_DEFAULT
     name = f"dinov2-{config.dinov2_size}" if kind == "dinov2" else kind
     backbone = make_backbone(name, config.weights)
-    refiner, ckpt = None, None
+    refiner, ckpt, warnings = None, None, []
     if config.refine:
         ckpt = Path(config.checkpoint) if config.checkpoint else shipped_checkpoint(name)
         if ckpt is None:
-            log.warning("no refiner checkpoint ships for backbone %s: lifted features go straight into the "
-                        "functional map (train one with `demo2robot train --backbone %s`)", name, name)
+            # unrefined DINOv2 is the paper's weakest ablation: never fall into it without saying so
+            warnings.append(f"no refiner checkpoint for backbone {name}: its lifted features go unrefined into the "
+                            f"functional map (the paper's weakest ablation); train one with `demo2robot train "
+                            f"--backbone {name}{' --weights DIR' if kind == 'dinov2' else ''} --out R.pt` and pass "
+                            f"`--checkpoint R.pt`{', or use --features colour' if config.kind == 'auto' else ''}")
+            log.warning("%s", warnings[-1])
         else:
             refiner, _ = load_checkpoint(ckpt, backbone=name)
             if refiner.config.feature_dim != backbone.dim:
                 raise InputError(ckpt, f"checkpoint expects {refiner.config.feature_dim}-d features, backbone {name} gives {backbone.dim}")
     rc = config.render
     used = FeaturesUsed(kind=kind, backbone=name, refiner=ckpt.name if refiner is not None else None,
-                        upsample=rc.upsample, views=rc.views, resolution=rc.resolution)
+                        upsample=rc.upsample, views=rc.views, resolution=rc.resolution, warnings=warnings)
     log.info("features: backbone %s, %d views at %d px, %s upsampling, refiner %s", name, rc.views, rc.resolution,
              rc.upsample, used.refiner or "none (lifted features used directly)")
     return Extractor(config, used, backbone, refiner)
