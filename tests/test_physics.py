@@ -181,3 +181,19 @@ def test_a_synthetic_target_lies_as_physics_leaves_it():
         R = world.object_pose("banana")[:3, :3]
         turned[settle] = rotation_angle_deg(R0.T @ R)
     assert turned[False] > 20 and turned[True] < 1, turned
+
+
+def test_the_task_bench_puts_a_plan_failure_on_a_keypoint_off_its_part_first():
+    """No grasp on the kettle's bottom is the matcher's failure when the keypoint should be on the handle."""
+    from demo2robot.evaluation.tasks_bench import _first_miss
+    from demo2robot.io.recording import read_ground_truth
+    target = ROOT / "recordings" / "pull_out_carrot_target.mcap"
+    gt = read_ground_truth(target)
+    kettle, T = gt.objects["kettle"], gt.object_poses["kettle"][0][1]
+
+    def on(group: str) -> list[float]:
+        v = kettle.vertices[kettle.labels == kettle.group_names.index(group)][0]
+        return (T[:3, :3] @ v + T[:3, 3]).tolist()
+    assert _first_miss("pull_out_carrot", target, [{"step": "water", "contact": 0, "position": on("handle_upper")}]) is None
+    cause, detail = _first_miss("pull_out_carrot", target, [{"step": "water", "contact": 0, "position": on("bottom")}])
+    assert cause == "matching" and "kettle/bottom, wanted kettle/handle_upper" in detail

@@ -82,7 +82,6 @@ def trial_spec(task: TaskSpec, trial: int, seed: int) -> TaskSpec:
 
 def run_trial(task: str, trial: int, seed: int, workdir: Path, cal_cache: dict) -> Trial:
     from demo2robot.errors import InputError
-    from demo2robot.evaluation.execution import check_keypoints
     from demo2robot.physics.run import run_physics
     from demo2robot.recipes.executor import plan_recipe
     from demo2robot.recipes.schema import load_recipe
@@ -103,22 +102,25 @@ def run_trial(task: str, trial: int, seed: int, workdir: Path, cal_cache: dict) 
     try:
         plan = plan_recipe(recipe, cal)
     except PlanRejected as exc:  # (an InputError too: caught first)
-        # a demo contact the scan cannot serve is perception's, no force-closure grasp the sampler's
+        # a keypoint off its part comes first: a handle grasp planned on the kettle's bottom is
+        # matching's failure, not the sampler's; then a demo contact the scan cannot serve is
+        # perception's, no force-closure grasp the sampler's
         text = str(exc)
+        miss = _first_miss(task, target, getattr(exc, "keypoints", []))
+        if miss is not None:
+            return done(False, miss[0], f"{miss[1]}; then {text}")
         cause = "perception" if "but the demo has" in text else "grasp" if "no force-closure grasp" in text else "plan"
         return done(False, cause, text)
     except InputError as exc:
         return done(False, "perception", str(exc))
     keypoints = [{"step": sp.step.name, "contact": sp.step.contact, "position": sp.keypoint.tolist()}
-                 for sp in plan.steps if sp.step.contact < len(TASKS[task].steps)]
-    misses = [k for k in check_keypoints(task, target, keypoints) if not k.hit]
+                 for sp in plan.steps]
     outcome = run_physics(plan, cal, target, None)
     if outcome.success:
         return done(True, None, "", outcome)
-    for k in misses:
-        cause = "perception" if k.found_object != k.expected_object else "matching"
-        return done(False, cause, f"step {k.step}: keypoint on {k.found_object}/{k.found_group}, "
-                                  f"wanted {k.expected_object}/{k.expected_group}", outcome)
+    miss = _first_miss(task, target, keypoints)
+    if miss is not None:
+        return done(False, *miss, outcome)
     failed = [r for r in outcome.results if r.ok is False]
     if outcome.aborted and "missed grasp" in outcome.aborted:
         return done(False, "grasp", outcome.aborted, outcome)
@@ -127,6 +129,17 @@ def run_trial(task: str, trial: int, seed: int, workdir: Path, cal_cache: dict) 
     grasp = [r for r in failed if r.kind in GRASP_KINDS]
     first = (grasp or failed)[0]
     return done(False, "grasp" if grasp else "physics", f"{first.criterion}: {first.detail}", outcome)
+
+
+def _first_miss(task: str, target: Path, keypoints: list[dict]) -> tuple[str, str] | None:
+    """(cause, detail) of the first keypoint outside its object's right group, or None."""
+    from demo2robot.evaluation.execution import check_keypoints
+    keypoints = [k for k in keypoints if k["contact"] < len(TASKS[task].steps)]
+    for k in check_keypoints(task, target, keypoints):
+        if not k.hit:
+            cause = "perception" if k.found_object != k.expected_object else "matching"
+            return cause, f"step {k.step}: keypoint on {k.found_object}/{k.found_group}, wanted {k.expected_object}/{k.expected_group}"
+    return None
 
 
 def run_suite(tasks: list[str], trials: int, seed: int, progress=None) -> TaskSuite:

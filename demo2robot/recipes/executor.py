@@ -146,7 +146,7 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
     scene = SceneState(scene_obstacles(scan.objects))  # every scanned object, where the steps leave it
     prepared: dict = {}  # candidate_maps' remeshes, bases and features per mesh
     maps: dict[tuple[int, int], dict[str, CandidateMap]] = {}
-    clock, steps = 0.0, []
+    clock, steps, transferred = 0.0, [], []
     for step in recipe.steps:
         contact = demo.contacts[step.contact]
         template = demo.templates[contact.object]
@@ -188,8 +188,14 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         def carried_check(sp: StepPlan) -> None:
             check_carried(sp.trajectory, setup, carried(sp), holding)
 
-        sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock, resting,
-                        scene.for_arm(step.arm), carried_check)
+        transferred.append({"step": step.name, "contact": step.contact, "position": keypoint.tolist()})
+        try:
+            sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock, resting,
+                            scene.for_arm(step.arm), carried_check)
+        except PlanRejected as exc:
+            # where the keypoints went, so that an evaluation can tell a bad keypoint from a bad plan
+            exc.keypoints = transferred
+            raise
         sp.transfer = choice
         state[step.arm] = sp.trajectory.q[-1].copy()
         let_go = _event_sample(sp, "release")
