@@ -109,26 +109,39 @@ def feature_config(features: str, weights: Optional[Path], checkpoint: Optional[
 
 FEATURES_HELP = ("auto (dinov2 when its weights are local, else colour) | colour (offline default) | randconv | "
                  "dinov2 | geometric (HKS + WKS) | hks | wks")
+# the feature options of the commands that match two meshes (match, color-transfer; bench the ones it
+# has), defined once so that they cannot drift: tests/test_cli.py compares them, defaults included
+FeaturesOpt = Annotated[str, typer.Option("--features", metavar="KIND", help=FEATURES_HELP)]
+WeightsOpt = Annotated[Optional[Path], typer.Option(
+    "--weights", metavar="DIR", help="DINOv2 weights folder (else $DEMO2ROBOT_DINOV2, else the HF cache)")]
+Dinov2SizeOpt = Annotated[str, typer.Option("--dinov2-size", metavar="small|base|large", help="DINOv2 model size")]
+CheckpointOpt = Annotated[Optional[Path], typer.Option(
+    "--checkpoint", metavar="FILE", help="refiner checkpoint (default: the one shipped for the backbone)")]
+NoRefinerOpt = Annotated[bool, typer.Option("--no-refiner", help="lifted 2D features straight into the functional map")]
+UpsampleOpt = Annotated[str, typer.Option("--upsample", metavar="bilinear|jbu",
+                                          help="feature upsampling: bilinear, or jbu (joint bilateral, RGB-guided)")]
+ViewsOpt = Annotated[int, typer.Option("--views", metavar="N", help="rendered views (3 lateral + top + bottom)")]
+ResolutionOpt = Annotated[int, typer.Option("--resolution", metavar="PX", help="render size in pixels (384; 512 optional)")]
 
 
 @app.command()
 def match(
-    source: Path = typer.Argument(..., help="source (template) mesh: OBJ, PLY, OFF, STL, GLB"),
-    target: Path = typer.Argument(..., help="target mesh"),
-    out: Path = typer.Option(..., "--out", "-o", help="map file to write (.npz)"),
-    features: str = typer.Option("auto", help=FEATURES_HELP),
-    weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder (else $DEMO2ROBOT_DINOV2, else the HF cache)"),
-    dinov2_size: str = typer.Option("base", help="small | base | large"),
-    checkpoint: Optional[Path] = typer.Option(None, help="refiner checkpoint (default: the one shipped for the backbone)"),
-    no_refiner: bool = typer.Option(False, "--no-refiner", help="lifted 2D features straight into the functional map"),
-    upsample: str = typer.Option("bilinear", help="feature upsampling: bilinear | jbu (joint bilateral, RGB-guided)"),
-    views: int = typer.Option(5, help="rendered views (3 lateral + top + bottom)"),
-    resolution: int = typer.Option(384, help="render size in pixels (384; 512 optional)"),
-    keypoints: Optional[Path] = typer.Option(None, help="JSON of source keypoints to transfer (points or vertex ids)"),
-    vertices: int = typer.Option(2000, help="remeshing target vertex count (the paper's 2000); 0 = no remeshing"),
-    p2p: str = typer.Option("nn", help="point map from the functional map: nn | argmax | hungarian"),
-    zoomout: int = typer.Option(50, help="refine the functional map with ZoomOut up to this many eigenfunctions (0 = off)"),
-    picture: Optional[Path] = typer.Option(None, help="also write a correspondence picture (.png)"),
+    source: Path = typer.Argument(..., metavar="SOURCE", help="source (template) mesh: OBJ, PLY, OFF, STL, GLB"),
+    target: Path = typer.Argument(..., metavar="TARGET", help="target mesh"),
+    out: Path = typer.Option(..., "--out", "-o", metavar="MAP.npz", help="map file to write (.npz)"),
+    features: FeaturesOpt = "auto",
+    weights: WeightsOpt = None,
+    dinov2_size: Dinov2SizeOpt = "base",
+    checkpoint: CheckpointOpt = None,
+    no_refiner: NoRefinerOpt = False,
+    upsample: UpsampleOpt = "bilinear",
+    views: ViewsOpt = 5,
+    resolution: ResolutionOpt = 384,
+    keypoints: Optional[Path] = typer.Option(None, metavar="KP.json", help="JSON of source keypoints to transfer (points or vertex ids)"),
+    vertices: int = typer.Option(2000, metavar="N", help="remeshing target vertex count (the paper's 2000); 0 = no remeshing"),
+    p2p: str = typer.Option("nn", metavar="nn|argmax|hungarian", help="point map from the functional map"),
+    zoomout: int = typer.Option(50, metavar="K", help="refine the functional map with ZoomOut up to this many eigenfunctions (0 = off)"),
+    picture: Optional[Path] = typer.Option(None, metavar="PNG", help="also write a correspondence picture (.png)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (timings, counts) on stdout, nothing else"),
 ) -> None:
     """Dense correspondence SOURCE -> TARGET, written as MAP.npz on the input meshes' vertices."""
@@ -157,18 +170,9 @@ def match(
         from demo2robot.viz.correspondence import render_correspondence
 
         render_correspondence(src_mesh, tgt_mesh, result.target_to_source, picture)
-    timings = {"load": load_time, **result.timings}
-    timings["total"] = load_time + result.timings["total"]
     summary = {
         "output": str(out),
-        "features": result.features.model_dump(),
-        "timings": {k: round(v, 4) for k, v in timings.items()},
-        "vertices": {
-            "source_input": src_mesh.n_vertices,
-            "target_input": tgt_mesh.n_vertices,
-            "source_remeshed": result.source.mesh.n_vertices,
-            "target_remeshed": result.target.mesh.n_vertices,
-        },
+        **_match_summary(result, src_mesh, tgt_mesh, load_time),
         "fmap": {"k": int(result.C.shape[0]), "iterations": result.fmap.iterations, "converged": result.fmap.converged},
     }
     if source_kp is not None:
@@ -179,7 +183,7 @@ def match(
         typer.echo(json.dumps(summary))
     else:
         err.print(f"map written to {out} ({summary['vertices']['target_input']} target vertices) "
-                  f"in {timings['total']:.1f} s")
+                  f"in {summary['timings']['total']:.1f} s")
         for kp in summary.get("keypoints", []):
             err.print(f"keypoint {kp['name']}: source vertex {kp['source_vertex']} -> target vertex {kp['target_vertex']} "
                       f"at {', '.join(f'{x:.4f}' for x in kp['target_point'])}")
@@ -187,16 +191,39 @@ def match(
             err.print(f"picture written to {picture}")
 
 
+def _match_summary(result, src_mesh, tgt_mesh, load_time: float, **extra_times: float) -> dict:
+    """What match and color-transfer --json say of a matching: the features used, timings, counts."""
+    timings = {"load": load_time, **{k: v for k, v in result.timings.items() if k != "total"}, **extra_times}
+    timings["total"] = load_time + result.timings["total"] + sum(extra_times.values())
+    return {
+        "features": result.features.model_dump(),
+        "timings": {k: round(v, 4) for k, v in timings.items()},
+        "vertices": {
+            "source_input": src_mesh.n_vertices,
+            "target_input": tgt_mesh.n_vertices,
+            "source_remeshed": result.source.mesh.n_vertices,
+            "target_remeshed": result.target.mesh.n_vertices,
+        },
+    }
+
+
 @app.command("color-transfer")
 def color_transfer(
-    source: Path = typer.Argument(..., help="coloured source mesh"),
-    target: Path = typer.Argument(..., help="target mesh (its colours, if any, are replaced)"),
-    out: Path = typer.Option(..., "--out", "-o", help="coloured simplified target (.ply)"),
-    png: Optional[Path] = typer.Option(None, "--png", help="also write source | coloured target side by side (.png)"),
-    features: str = typer.Option("auto", help=FEATURES_HELP),
-    weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder"),
-    checkpoint: Optional[Path] = typer.Option(None, help="refiner checkpoint"),
-    vertices: int = typer.Option(2000, help="remeshing target vertex count"),
+    source: Path = typer.Argument(..., metavar="SOURCE", help="coloured source mesh"),
+    target: Path = typer.Argument(..., metavar="TARGET", help="target mesh (its colours, if any, are replaced)"),
+    out: Path = typer.Option(..., "--out", "-o", metavar="PLY", help="coloured simplified target (.ply)"),
+    png: Optional[Path] = typer.Option(None, "--png", metavar="PNG", help="also write source | coloured target side by side (.png)"),
+    features: FeaturesOpt = "auto",
+    weights: WeightsOpt = None,
+    dinov2_size: Dinov2SizeOpt = "base",
+    checkpoint: CheckpointOpt = None,
+    no_refiner: NoRefinerOpt = False,
+    upsample: UpsampleOpt = "bilinear",
+    views: ViewsOpt = 5,
+    resolution: ResolutionOpt = 384,
+    vertices: int = typer.Option(2000, metavar="N", help="remeshing target vertex count"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object (outputs, features used, timings, "
+                                                      "counts) on stdout, nothing else"),
 ) -> None:
     """Colour the simplified TARGET from SOURCE through the dense map (the paper's section 6.3)."""
     from dataclasses import replace as dc_replace
@@ -210,41 +237,51 @@ def color_transfer(
         _check_output(png, ".png")
     if vertices < 50:
         raise InputError(None, f"--vertices must be at least 50 (got {vertices})")
-    fc = feature_config(features, weights, checkpoint, False, "bilinear", 5, 384, "base")
+    fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size)
+    t0 = time.perf_counter()
     src_mesh, tgt_mesh = _load(source), _load(target)
     if src_mesh.vertex_colors is None and src_mesh.texture is None:
         raise InputError(source, "has no texture or vertex colours to transfer")
-    with stage_progress(True, 8) as report:
+    load_time = time.perf_counter() - t0
+    with stage_progress(not as_json, 8) as report:
         result = match_meshes(src_mesh, tgt_mesh, MatchConfig(vertices=vertices, features=fc), report)
+    t1 = time.perf_counter()
     simplified = result.target.mesh
     simplified = dc_replace(simplified, vertices=result.target.transform.invert(simplified.vertices))  # back to input units
     colored = transfer_colors(result.source.mesh.vertex_colors, simplified, result.remeshed_target_to_source)
     save_mesh(colored, out)
-    typer.echo(f"coloured target: {out} ({colored.n_vertices} vertices, features {result.features.backbone or result.features.kind})")
     if png is not None:
         from demo2robot.viz.transfer import render_color_transfer
 
         render_color_transfer(result.source.mesh, colored, png)
+    summary = {"output": str(out), "picture": str(png) if png else None,
+               **_match_summary(result, src_mesh, tgt_mesh, load_time, transfer=time.perf_counter() - t1)}
+    summary["vertices"]["output"] = colored.n_vertices
+    if as_json:
+        typer.echo(json.dumps(summary))
+        return
+    typer.echo(f"coloured target: {out} ({colored.n_vertices} vertices, features {result.features.backbone or result.features.kind})")
+    if png is not None:
         typer.echo(f"picture: {png}")
 
 
 @app.command()
 def train(
-    data: str = typer.Option("synthetic", help="'synthetic' (generated training set) or a DenseCorr3D folder"),
-    out: Path = typer.Option(..., "--out", "-o", help="checkpoint to write (.pt)"),
-    backbone: str = typer.Option("colour", help="2D backbone whose lifted features are refined"),
-    epochs: int = typer.Option(8, help="passes over the augmented training pool"),
-    variants: int = typer.Option(2, help="augmented samples per training instance"),
-    width: int = typer.Option(256, help="DiffusionNet width (the paper: 512)"),
-    blocks: int = typer.Option(4, help="DiffusionNet blocks"),
-    out_dim: int = typer.Option(512, help="output feature channels"),
-    preservation: float = typer.Option(0.1, help="preservation-loss weight (0: the ablation)"),
-    posenc: int = typer.Option(0, help="octaves of the xyz positional encoding in the input (the paper: 6)"),
-    instances: int = typer.Option(14, help="synthetic training instances per category (4 of them validate)"),
-    categories: Optional[str] = typer.Option(None, help="comma-separated synthetic categories (default: every non-held-out one)"),
-    weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder, for --backbone dinov2-*"),
-    resolution: int = typer.Option(384, help="render size in pixels"),
-    seed: int = typer.Option(0, help="seed of the augmentation, batches and initial weights"),
+    data: str = typer.Option("synthetic", metavar="synthetic|DIR", help="'synthetic' (generated training set) or a DenseCorr3D folder"),
+    out: Path = typer.Option(..., "--out", "-o", metavar="CKPT.pt", help="checkpoint to write (.pt)"),
+    backbone: str = typer.Option("colour", metavar="NAME", help="2D backbone whose lifted features are refined"),
+    epochs: int = typer.Option(8, metavar="N", help="passes over the augmented training pool"),
+    variants: int = typer.Option(2, metavar="N", help="augmented samples per training instance"),
+    width: int = typer.Option(256, metavar="N", help="DiffusionNet width (the paper: 512)"),
+    blocks: int = typer.Option(4, metavar="N", help="DiffusionNet blocks"),
+    out_dim: int = typer.Option(512, metavar="N", help="output feature channels"),
+    preservation: float = typer.Option(0.1, metavar="W", help="preservation-loss weight (0: the ablation)"),
+    posenc: int = typer.Option(0, metavar="N", help="octaves of the xyz positional encoding in the input (the paper: 6)"),
+    instances: int = typer.Option(14, metavar="N", help="synthetic training instances per category (4 of them validate)"),
+    categories: Optional[str] = typer.Option(None, metavar="A,B", help="comma-separated synthetic categories (default: every non-held-out one)"),
+    weights: Optional[Path] = typer.Option(None, metavar="DIR", help="DINOv2 weights folder, for --backbone dinov2-*"),
+    resolution: int = typer.Option(384, metavar="PX", help="render size in pixels"),
+    seed: int = typer.Option(0, metavar="N", help="seed of the augmentation, batches and initial weights"),
 ) -> None:
     """Train the DiffusionNet refiner with the semantic-distance and preservation losses."""
     from rich.progress import BarColumn, MofNCompleteColumn

@@ -129,8 +129,8 @@ def test_color_transfer_writes_a_coloured_simplified_target(mugs, tmp_path):
                    "--views", 3, "--resolution", 128, "--upsample", "jbu")
     assert proc.returncode == 0, proc.stderr
     s = json.loads(proc.stdout)
-    assert s["features"] == {"kind": "colour", "backbone": "colour", "refiner": None, "upsample": "jbu", "views": 3,
-                             "resolution": 128}
+    used = {"kind": "colour", "backbone": "colour", "refiner": None, "upsample": "jbu", "views": 3, "resolution": 128}
+    assert {k: s["features"][k] for k in used} == used
     assert s["output"] == str(out) and s["picture"] == str(png) and set(s["timings"]) >= LEARNED_STAGES
     colored = load_mesh(out)
     assert colored.n_vertices == s["vertices"]["output"] <= 600 and colored.vertex_colors is not None
