@@ -14,15 +14,16 @@ import typer
 from rich.console import Console
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
+from demo2robot.cli_help import ReadableTyper
 from demo2robot.errors import InputError
 
-app = typer.Typer(
+app = ReadableTyper(  # help that names values by metavar, not Python type (cli_help.py)
     add_completion=False,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     help="demo2robot: dense 3D semantic correspondence (DenseMatcher) from a human demo to a robot.",
 )
-dataset_app = typer.Typer(no_args_is_help=True, help="Generate datasets in the DenseCorr3D layout.")
+dataset_app = ReadableTyper(no_args_is_help=True, help="Generate datasets in the DenseCorr3D layout.")
 app.add_typer(dataset_app, name="dataset")
 err = Console(stderr=True, soft_wrap=True)  # one message, one line (no wrapping at 80 columns)
 
@@ -327,9 +328,9 @@ def train(
 
 @app.command()
 def quickstart(
-    out: Path = typer.Option(Path("outputs/quickstart"), "--out", "-o", help="folder for the shapes, map and picture"),
-    seed: int = typer.Option(1, help="seed of the pair of sample shapes"),
-    vertices: int = typer.Option(2000, help="remeshing target vertex count"),
+    out: Path = typer.Option(Path("outputs/quickstart"), "--out", "-o", metavar="DIR", help="folder for the shapes, map and picture"),
+    seed: int = typer.Option(1, metavar="N", help="seed of the pair of sample shapes"),
+    vertices: int = typer.Option(2000, metavar="N", help="remeshing target vertex count"),
 ) -> None:
     """Generate two different deformed sample shapes, match them, and write the map and a picture."""
     from demo2robot.datasets.samples import blob_creature, correspondence_by_direction
@@ -397,11 +398,11 @@ def counter_progress(description: str) -> Iterator:
 
 @dataset_app.command("synth")
 def dataset_synth(
-    out: Path = typer.Option(..., "--out", "-o", help="dataset root to write"),
-    categories: Optional[str] = typer.Option(None, help="comma-separated categories (default: the benchmark's 13; task objects by name)"),
-    instances: int = typer.Option(8, help="instances per category (held-out categories: --held-out-instances)"),
-    held_out_instances: int = typer.Option(6, help="instances per held-out category (all test)"),
-    seed: int = typer.Option(0, help="dataset seed"),
+    out: Path = typer.Option(..., "--out", "-o", metavar="DIR", help="dataset root to write"),
+    categories: Optional[str] = typer.Option(None, metavar="A,B", help="comma-separated categories (default: the benchmark's 13; task objects by name)"),
+    instances: int = typer.Option(8, metavar="N", help="instances per category (held-out categories: --held-out-instances)"),
+    held_out_instances: int = typer.Option(6, metavar="N", help="instances per held-out category (all test)"),
+    seed: int = typer.Option(0, metavar="N", help="dataset seed"),
 ) -> None:
     """Synthetic textured categories with semantic groups, in the DenseCorr3D layout."""
     from demo2robot.datasets.synthetic.categories import CATEGORIES
@@ -433,26 +434,26 @@ def synthetic_root(seed: int, instances: int, held_out_instances: int) -> Path:
 
 @app.command()
 def bench(
-    suite: str = typer.Option("synthetic", help="synthetic | densecorr3d (ignored with --pairs) | tasks (the six "
+    suite: str = typer.Option("synthetic", metavar="synthetic|densecorr3d|tasks", help="synthetic | densecorr3d (ignored with --pairs) | tasks (the six "
                                                 "recipes end to end in physics, fresh targets)"),
-    root: Optional[Path] = typer.Option(None, help="dataset root for --suite densecorr3d (or a synthetic set)"),
-    pairs: Optional[Path] = typer.Option(None, help="pair list: 'source target source_gt target_gt [name]' per line"),
+    root: Optional[Path] = typer.Option(None, metavar="DIR", help="dataset root for --suite densecorr3d (or a synthetic set)"),
+    pairs: Optional[Path] = typer.Option(None, metavar="FILE", help="pair list: 'source target source_gt target_gt \\[name]' per line"),  # \\[: Rich markup would drop [name]
     quick: bool = typer.Option(False, help="4 categories (1 held out), 4 test instances each"),
-    categories: Optional[str] = typer.Option(None, help="comma-separated categories to run"),
-    methods: Optional[str] = typer.Option(None, help="comma-separated: demo2robot, pyfm, nn, hungarian, or any --ablation row by name [default: all four; pyfm when pyFM is installed]"),
+    categories: Optional[str] = typer.Option(None, metavar="A,B", help="comma-separated categories to run"),
+    methods: Optional[str] = typer.Option(None, metavar="A,B", help="comma-separated: demo2robot, pyfm, nn, hungarian, or any --ablation row by name \\[default: all four; pyfm when pyFM is installed]"),
     ablation: bool = typer.Option(False, help="also run the ablations (fmap terms, refiner, upsampling, features)"),
-    features: str = typer.Option("auto", help=FEATURES_HELP),
-    weights: Optional[Path] = typer.Option(None, help="DINOv2 weights folder"),
-    checkpoint: Optional[Path] = typer.Option(None, help="refiner checkpoint (default: the shipped one)"),
-    no_refiner: bool = typer.Option(False, "--no-refiner", help="lifted features straight into the functional map"),
-    upsample: str = typer.Option("bilinear", help="bilinear | jbu"),
-    json_out: Optional[Path] = typer.Option(None, "--json", help="write the report as JSON"),
-    markdown_out: Optional[Path] = typer.Option(None, "--markdown", help="write the table as Markdown"),
-    plot: Optional[Path] = typer.Option(None, help="write accuracy-vs-threshold curves (.png)"),
-    seed: int = typer.Option(0, help="synthetic dataset seed (tasks: the trials' seed)"),
-    instances: int = typer.Option(8, help="synthetic instances per category"),
-    trials: Optional[int] = typer.Option(None, help="tasks: trials per task (default 10; 3 with --quick)"),
-    tasks: Optional[str] = typer.Option(None, help="tasks: comma-separated task names (default: all six)"),
+    features: FeaturesOpt = "auto",
+    weights: WeightsOpt = None,
+    checkpoint: CheckpointOpt = None,
+    no_refiner: NoRefinerOpt = False,
+    upsample: UpsampleOpt = "bilinear",
+    json_out: Optional[Path] = typer.Option(None, "--json", metavar="FILE", help="write the report as JSON"),
+    markdown_out: Optional[Path] = typer.Option(None, "--markdown", metavar="FILE", help="write the table as Markdown"),
+    plot: Optional[Path] = typer.Option(None, metavar="PNG", help="write accuracy-vs-threshold curves (.png)"),
+    seed: int = typer.Option(0, metavar="N", help="synthetic dataset seed (tasks: the trials' seed)"),
+    instances: int = typer.Option(8, metavar="N", help="synthetic instances per category"),
+    trials: Optional[int] = typer.Option(None, metavar="N", help="tasks: trials per task (default 10; 3 with --quick)"),
+    tasks: Optional[str] = typer.Option(None, metavar="A,B", help="tasks: comma-separated task names (default: all six)"),
 ) -> None:
     """Score correspondence methods on a suite: Err and AUC per category, All, Held-out. With --suite
     tasks: the simulated task success rate per task, with each failure put down to a stage."""
@@ -547,23 +548,23 @@ def _bench_tasks(tasks: Optional[str], trials: int, seed: int, json_out: Optiona
 
 @app.command()
 def record(
-    out: Path = typer.Option(..., "--out", "-o", help="MCAP file to write"),
-    camera: str = typer.Option("sim", help="realsense | sim"),
-    seconds: Optional[float] = typer.Option(None, help="stop after this long (at --fps)"),
-    frames: Optional[int] = typer.Option(None, help="stop after this many frames"),
-    fps: Optional[float] = typer.Option(None, help="frame rate (sim: the stamps' spacing, default 10; realsense: a mode the device offers, default 30)"),
-    scene: str = typer.Option("banana", help="sim scene: banana, one of the six task names, charuco (wrist hand-eye views) or charuco_static (fixed camera, board on the arm)"),
-    task: Optional[str] = typer.Option(None, help="task name for the metadata (default: the scene's task)"),
-    role: str = typer.Option("demo", help="sim: demo (scan orbit, then the hand) | target (orbit scan only)"),
-    color_format: Optional[str] = typer.Option(None, help="jpeg | png | rgb8 (default jpeg; png with --arm-pose: calibration views want lossless corners)"),
+    out: Path = typer.Option(..., "--out", "-o", metavar="FILE.mcap", help="MCAP file to write"),
+    camera: str = typer.Option("sim", metavar="sim|realsense", help="realsense | sim"),
+    seconds: Optional[float] = typer.Option(None, metavar="S", help="stop after this long (at --fps)"),
+    frames: Optional[int] = typer.Option(None, metavar="N", help="stop after this many frames"),
+    fps: Optional[float] = typer.Option(None, metavar="FPS", help="frame rate (sim: the stamps' spacing, default 10; realsense: a mode the device offers, default 30)"),
+    scene: str = typer.Option("banana", metavar="NAME", help="sim scene: banana, one of the six task names, charuco (wrist hand-eye views) or charuco_static (fixed camera, board on the arm)"),
+    task: Optional[str] = typer.Option(None, metavar="NAME", help="task name for the metadata (default: the scene's task)"),
+    role: str = typer.Option("demo", metavar="demo|target", help="sim: demo (scan orbit, then the hand) | target (orbit scan only)"),
+    color_format: Optional[str] = typer.Option(None, metavar="jpeg|png|rgb8", help="jpeg | png | rgb8 (default jpeg; png with --arm-pose: calibration views want lossless corners)"),
     tf: Optional[bool] = typer.Option(None, "--tf/--no-tf", help="sim: publish /tf camera poses (default: targets)"),
-    scan_frames: int = typer.Option(20, help="sim: frames of the orbit scan"),
-    seed: int = typer.Option(0, help="sim: noise seed"),
-    arm_pose: Optional[str] = typer.Option(None, "--arm-pose", help="realsense: NAME=ADDRESS of a UR whose flange pose goes on /arm/tool_pose with each frame (hand-eye views; read only, nothing moves)"),
-    calib: Path = typer.Option(Path("calib/dual_arm.yaml"), "--calib", help="with --arm-pose: the calibration that names the arm's model"),
-    serial: Optional[str] = typer.Option(None, "--serial", help="realsense: the camera's serial number (default: the first one enumerated)"),
-    width: int = typer.Option(640, "--width", help="realsense: colour width (depth is chosen separately and aligned to colour)"),
-    height: int = typer.Option(480, "--height", help="realsense: colour height"),
+    scan_frames: int = typer.Option(20, metavar="N", help="sim: frames of the orbit scan"),
+    seed: int = typer.Option(0, metavar="N", help="sim: noise seed"),
+    arm_pose: Optional[str] = typer.Option(None, "--arm-pose", metavar="NAME=ADDRESS", help="realsense: NAME=ADDRESS of a UR whose flange pose goes on /arm/tool_pose with each frame (hand-eye views; read only, nothing moves)"),
+    calib: Path = typer.Option(Path("calib/dual_arm.yaml"), "--calib", metavar="FILE.yaml", help="with --arm-pose: the calibration that names the arm's model"),
+    serial: Optional[str] = typer.Option(None, "--serial", metavar="SERIAL", help="realsense: the camera's serial number (default: the first one enumerated)"),
+    width: int = typer.Option(640, "--width", metavar="PX", help="realsense: colour width (depth is chosen separately and aligned to colour)"),
+    height: int = typer.Option(480, "--height", metavar="PX", help="realsense: colour height"),
 ) -> None:
     """Record RGB-D into MCAP (Foxglove schemas). Ctrl-C or SIGTERM finishes the file properly."""
     import signal
@@ -698,15 +699,15 @@ def _stages(description: str) -> Iterator:
 
 
 # the input options of every command that reads a recording (convert, demo, scan): io/formats/
-ColorTopicOpt = Annotated[Optional[str], typer.Option("--color-topic", help="ROS bag: colour image topic "
+ColorTopicOpt = Annotated[Optional[str], typer.Option("--color-topic", metavar="TOPIC", help="ROS bag: colour image topic "
                                                       "(default: found by type and name)")]
-DepthTopicOpt = Annotated[Optional[str], typer.Option("--depth-topic", help="ROS bag: depth image topic")]
-InfoTopicOpt = Annotated[Optional[str], typer.Option("--info-topic", help="ROS bag: the colour camera_info topic")]
-IntrinsicsOpt = Annotated[Optional[str], typer.Option("--intrinsics", help="fx,fy,cx,cy or an intrinsics "
+DepthTopicOpt = Annotated[Optional[str], typer.Option("--depth-topic", metavar="TOPIC", help="ROS bag: depth image topic")]
+InfoTopicOpt = Annotated[Optional[str], typer.Option("--info-topic", metavar="TOPIC", help="ROS bag: the colour camera_info topic")]
+IntrinsicsOpt = Annotated[Optional[str], typer.Option("--intrinsics", metavar="FX,FY,CX,CY|FILE", help="fx,fy,cx,cy or an intrinsics "
                                                       ".json/.yaml (frame folders without one; replaces camera_info)")]
-DepthScaleOpt = Annotated[Optional[float], typer.Option("--depth-scale", help="metres per 16-bit depth unit "
+DepthScaleOpt = Annotated[Optional[float], typer.Option("--depth-scale", metavar="M", help="metres per 16-bit depth unit "
                                                         "(default: the format's own, 0.001; TUM 0.0002)")]
-FpsOpt = Annotated[Optional[float], typer.Option("--fps", help="frame rate for the stamps of a frame folder (30)")]
+FpsOpt = Annotated[Optional[float], typer.Option("--fps", metavar="FPS", help="frame rate for the stamps of a frame folder (30)")]
 INPUT_HELP = "recording: demo2robot .mcap, ROS 2 bag (.mcap or folder), ROS 1 / RealSense .bag, or a folder of frames"
 
 
@@ -718,9 +719,9 @@ def _open_input(path: Path, color_topic: Optional[str], depth_topic: Optional[st
 
 @app.command()
 def convert(
-    source: Path = typer.Argument(..., help=INPUT_HELP),
-    out: Path = typer.Option(..., "--out", "-o", help="demo2robot recording to write (.mcap)"),
-    color_format: str = typer.Option("png", help="colour in the output: png (lossless) | jpeg | rgb8"),
+    source: Path = typer.Argument(..., metavar="INPUT", help=INPUT_HELP),
+    out: Path = typer.Option(..., "--out", "-o", metavar="FILE.mcap", help="demo2robot recording to write (.mcap)"),
+    color_format: str = typer.Option("png", metavar="png|jpeg|rgb8", help="colour in the output: png (lossless) | jpeg | rgb8"),
     color_topic: ColorTopicOpt = None, depth_topic: DepthTopicOpt = None, info_topic: InfoTopicOpt = None,
     intrinsics: IntrinsicsOpt = None, depth_scale: DepthScaleOpt = None, fps: FpsOpt = None,
 ) -> None:
@@ -742,12 +743,12 @@ def convert(
 
 @app.command()
 def demo(
-    recording: Path = typer.Argument(..., help=INPUT_HELP),
-    out: Path = typer.Option(..., "--out", "-o", help="folder for template.ply, contacts.json, contacts.png"),
-    hands: str = typer.Option("auto", help="hand detector: auto (MediaPipe landmarks + a skin model learned "
+    recording: Path = typer.Argument(..., metavar="INPUT", help=INPUT_HELP),
+    out: Path = typer.Option(..., "--out", "-o", metavar="DIR", help="folder for template.ply, contacts.json, contacts.png"),
+    hands: str = typer.Option("auto", metavar="auto|mediapipe|skin", help="hand detector: auto (MediaPipe landmarks + a skin model learned "
                                            "from them, else the fixed colour box) | mediapipe | skin"),
-    camera: str = typer.Option("auto", help="auto (detect a fixed camera: no odometry) | static | moving"),
-    odometry: str = typer.Option("rgbd", help="camera motion without /tf: rgbd (open3d) | kiss-icp"),
+    camera: str = typer.Option("auto", metavar="auto|static|moving", help="auto (detect a fixed camera: no odometry) | static | moving"),
+    odometry: str = typer.Option("rgbd", metavar="rgbd|kiss-icp", help="camera motion without /tf: rgbd (open3d) | kiss-icp"),
     no_tf: bool = typer.Option(False, "--no-tf", help="ignore /tf camera poses, use odometry"),
     strict: bool = typer.Option(False, "--strict", help="exit with code 3 when the summary has warnings"),
     as_json: bool = typer.Option(False, "--json", help="print contacts.json to stdout"),
@@ -784,13 +785,13 @@ def demo(
 
 @app.command()
 def scan(
-    recording: Path = typer.Argument(..., help=INPUT_HELP),
-    out: Path = typer.Option(..., "--out", "-o", help="target mesh to write (.ply)"),
+    recording: Path = typer.Argument(..., metavar="INPUT", help=INPUT_HELP),
+    out: Path = typer.Option(..., "--out", "-o", metavar="PLY", help="target mesh to write (.ply)"),
     all_objects: bool = typer.Option(False, "--all", help="also write every other object as <out>_<k>.ply"),
-    odometry: str = typer.Option("rgbd", help="camera motion without /tf: rgbd (open3d) | kiss-icp"),
+    odometry: str = typer.Option("rgbd", metavar="rgbd|kiss-icp", help="camera motion without /tf: rgbd (open3d) | kiss-icp"),
     no_tf: bool = typer.Option(False, "--no-tf", help="ignore /tf camera poses, use odometry"),
-    camera: str = typer.Option("auto", help="auto (detect a fixed camera: no odometry) | static | moving"),
-    pick: str = typer.Option(None, help="X,Y: the target is the object under this pixel of the first frame "
+    camera: str = typer.Option("auto", metavar="auto|static|moving", help="auto (detect a fixed camera: no odometry) | static | moving"),
+    pick: str = typer.Option(None, metavar="X,Y", help="X,Y: the target is the object under this pixel of the first frame "
                                         "(default: where the camera looked; from one viewpoint, the image centre)"),
     color_topic: ColorTopicOpt = None, depth_topic: DepthTopicOpt = None, info_topic: InfoTopicOpt = None,
     intrinsics: IntrinsicsOpt = None, depth_scale: DepthScaleOpt = None, fps: FpsOpt = None,
@@ -819,14 +820,14 @@ ARM_HELP = "NAME=ADDRESS of a real arm: a UR's IP, the A1's ROS 2 domain (a1=ros
 
 @app.command()
 def execute(
-    recipe: Path = typer.Argument(..., help="task recipe (recipes/*.yaml)"),
+    recipe: Path = typer.Argument(..., metavar="RECIPE.yaml", help="task recipe (recipes/*.yaml)"),
     dry_run: bool = typer.Option(False, "--dry-run", help="simulated arms; nothing moves"),
     sim: Optional[str] = typer.Option(None, "--sim", metavar="physics",
                                       help="physics: stream the commands into a MuJoCo scene and check the "
                                            "recipe's success criteria (nothing real moves)"),
-    arm_ip: list[str] = typer.Option([], "--arm", "--arm-ip", help=ARM_HELP + " (each arm the recipe uses)"),
+    arm_ip: list[str] = typer.Option([], "--arm", "--arm-ip", metavar="NAME=ADDRESS", help=ARM_HELP + " (each arm the recipe uses)"),
     yes: bool = typer.Option(False, "--yes", help="do not ask before moving real arms"),
-    log: Optional[Path] = typer.Option(None, "--log", help="run log (.mcap); default outputs/<task>/run.mcap"),
+    log: Optional[Path] = typer.Option(None, "--log", metavar="FILE.mcap", help="run log (.mcap); default outputs/<task>/run.mcap"),
     as_json: bool = typer.Option(False, "--json", help="print the run summary as JSON"),
 ) -> None:
     """The whole workflow: demo -> scan -> match -> keypoints -> grasps -> IK -> plan -> check -> stream.
@@ -951,14 +952,14 @@ def _print_states(start) -> None:
             err.print(f"  REFUSED: {p}", markup=False, highlight=False)
 
 
-arms_app = typer.Typer(no_args_is_help=True, help="Real arms: check them before the first run.")
+arms_app = ReadableTyper(no_args_is_help=True, help="Real arms: check them before the first run.")
 app.add_typer(arms_app, name="arms")
 
 
 @arms_app.command("check")
 def arms_check(
-    calib: Path = typer.Option(..., "--calib", help="calibration YAML (calib/dual_arm.yaml)"),
-    arm_ip: list[str] = typer.Option(..., "--arm", "--arm-ip", help=ARM_HELP),
+    calib: Path = typer.Option(..., "--calib", metavar="FILE.yaml", help="calibration YAML (calib/dual_arm.yaml)"),
+    arm_ip: list[str] = typer.Option(..., "--arm", "--arm-ip", metavar="NAME=ADDRESS", help=ARM_HELP),
 ) -> None:
     """Connect, read each arm's controller, rate, safety mode, joints vs home and gripper, and say what
     `execute` would refuse. Nothing moves and nothing takes control."""
@@ -998,16 +999,16 @@ def arms_check(
 
 @app.command()
 def calibrate(
-    mcap: Path = typer.Option(..., "--mcap", help="recording of ChArUco views with /arm/tool_pose"),
-    calib: Path = typer.Option(..., "--calib", help="calibration YAML to start from"),
-    arm: str = typer.Option(..., "--arm", help="the arm that carries the camera (wrist) or the board (static)"),
-    out: Path = typer.Option(..., "--out", "-o", help="calibration YAML to write (camera_to_flange or camera_to_base set)"),
-    method: str = typer.Option("park", help="calibrateHandEye method: park | tsai | daniilidis"),
-    mount: str = typer.Option("wrist", help="wrist: camera on the flange, board still | static: camera still, board on the flange"),
-    squares: str = typer.Option("7x5", "--squares", help="board: squares as COLUMNSxROWS"),
-    square: float = typer.Option(0.03, "--square", help="board: square side in metres"),
-    marker: float = typer.Option(0.022, "--marker", help="board: ArUco marker side in metres"),
-    dictionary: str = typer.Option("DICT_5X5_100", "--dict", help="board: OpenCV ArUco dictionary"),
+    mcap: Path = typer.Option(..., "--mcap", metavar="FILE.mcap", help="recording of ChArUco views with /arm/tool_pose"),
+    calib: Path = typer.Option(..., "--calib", metavar="FILE.yaml", help="calibration YAML to start from"),
+    arm: str = typer.Option(..., "--arm", metavar="NAME", help="the arm that carries the camera (wrist) or the board (static)"),
+    out: Path = typer.Option(..., "--out", "-o", metavar="FILE.yaml", help="calibration YAML to write (camera_to_flange or camera_to_base set)"),
+    method: str = typer.Option("park", metavar="park|tsai|daniilidis", help="calibrateHandEye method: park | tsai | daniilidis"),
+    mount: str = typer.Option("wrist", metavar="wrist|static", help="wrist: camera on the flange, board still | static: camera still, board on the flange"),
+    squares: str = typer.Option("7x5", "--squares", metavar="COLSxROWS", help="board: squares as COLUMNSxROWS"),
+    square: float = typer.Option(0.03, "--square", metavar="M", help="board: square side in metres"),
+    marker: float = typer.Option(0.022, "--marker", metavar="M", help="board: ArUco marker side in metres"),
+    dictionary: str = typer.Option("DICT_5X5_100", "--dict", metavar="NAME", help="board: OpenCV ArUco dictionary"),
     legacy_pattern: bool = typer.Option(False, "--legacy-pattern", help="board: printed by OpenCV < 4.6 (or calib.io) with an even row count"),
 ) -> None:
     """Hand-eye calibration (OpenCV calibrateHandEye) from ChArUco views: a wrist camera, or a fixed one.
@@ -1057,11 +1058,11 @@ def _board_spec(squares: str, square: float, marker: float, dictionary: str, leg
 
 @app.command("show-map")
 def show_map(
-    source: Path = typer.Argument(..., help="source mesh"),
-    target: Path = typer.Argument(..., help="target mesh"),
+    source: Path = typer.Argument(..., metavar="SOURCE", help="source mesh"),
+    target: Path = typer.Argument(..., metavar="TARGET", help="target mesh"),
     map_file: Path = typer.Argument(..., metavar="MAP.npz", help="map written by `demo2robot match`"),
-    out: Path = typer.Option(..., "--out", "-o", help="picture to write (.png)"),
-    keypoints: Optional[str] = typer.Option(None, help="comma-separated source vertex indices to mark on both meshes"),
+    out: Path = typer.Option(..., "--out", "-o", metavar="PNG", help="picture to write (.png)"),
+    keypoints: Optional[str] = typer.Option(None, metavar="I,J,K", help="comma-separated source vertex indices to mark on both meshes"),
 ) -> None:
     """Render source and target side by side, the target coloured by its matched source point's position."""
     from demo2robot.matching.correspondence import Correspondence
@@ -1087,8 +1088,8 @@ def show_map(
 
 @app.command("show-groups")
 def show_groups(
-    instance: Path = typer.Argument(..., help="an instance folder: simple_mesh.obj + groups.txt"),
-    out: Path = typer.Option(..., "--out", "-o", help="picture to write (.png)"),
+    instance: Path = typer.Argument(..., metavar="DIR", help="an instance folder: simple_mesh.obj + groups.txt"),
+    out: Path = typer.Option(..., "--out", "-o", metavar="PNG", help="picture to write (.png)"),
 ) -> None:
     """Show an instance's semantic groups, one colour each, from the front and the back."""
     import json as _json

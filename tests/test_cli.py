@@ -1,4 +1,5 @@
 import json
+import re
 import subprocess
 import sys
 
@@ -165,3 +166,55 @@ def test_progress_off_a_terminal_is_a_line_per_stage_after_10_s(monkeypatch):
     assert out.getvalue().splitlines() == ["demo2robot: progress: demo: segmenting 2/9 (11 s)",
                                            "demo2robot: progress: demo: segmenting 9/9 (17 s)",
                                            "demo2robot: progress: demo: fusion 1/1 (19 s)"]
+
+
+# what typer shows for a value without a metavar: <bool>, <int>, <path>, <list[str]>, {source} ...
+PYTHON_TYPE = re.compile(r"<(bool|int|float|str|path|text|file|uuid|datetime|list\[.*?\]|tuple\[.*?\]|dict\[.*?\])>"
+                         r"|\{[a-z_]+\}")
+
+
+def _commands():
+    """(words after `demo2robot`, click command) for the app, each group and each command."""
+    import typer.main
+
+    from demo2robot.cli import app
+    todo = [((), typer.main.get_command(app))]
+    while todo:
+        words, command = todo.pop()
+        yield words, command
+        todo += [((*words, name), sub) for name, sub in getattr(command, "commands", {}).items()]
+
+
+def test_no_help_names_a_value_by_its_python_type():
+    """Every value is named as its metavar says (FILE, N, X,Y, NAME=ADDRESS), flags by nothing, and
+    the usage line names the arguments plainly."""
+    from typer.testing import CliRunner
+
+    from demo2robot.cli import app
+    runner = CliRunner()
+    seen = 0
+    for words, command in _commands():
+        result = runner.invoke(app, [*words, "--help"], env={"COLUMNS": "250"})
+        assert result.exit_code == 0, result.output
+        found = PYTHON_TYPE.findall(result.output) and PYTHON_TYPE.search(result.output).group(0)
+        assert not found, f"`demo2robot {' '.join(words)} --help` shows {found}"
+        ctx = command.make_context(" ".join(("demo2robot", *words)), [], resilient_parsing=True)
+        for p in command.get_params(ctx):
+            shown = p.display_type_rich(ctx) if hasattr(p, "display_type_rich") else None
+            assert shown in (None, "", p.metavar), f"{' '.join(words)} {p.name}: shows {shown!r}"
+        seen += 1
+    assert seen >= 15
+
+
+def test_match_and_color_transfer_take_the_same_feature_options():
+    """The options that make the feature config (cli.feature_config's parameters), defined once."""
+    import inspect
+
+    from demo2robot import cli
+    commands = dict(_commands())
+    names = set(inspect.signature(cli.feature_config).parameters)
+
+    def feature_options(command):
+        return {p.name: (tuple(p.opts), p.default, p.help, p.metavar) for p in command.params if p.name in names}
+    match, transfer = feature_options(commands[("match",)]), feature_options(commands[("color-transfer",)])
+    assert set(match) == names and match == transfer
