@@ -162,3 +162,18 @@ def test_dinov2_corrupt_weights_are_one_clear_error(tiny_dinov2, tmp_path):
     (broken / "model.safetensors").write_bytes(b"not a safetensors file")
     with pytest.raises(InputError, match="could not load DINOv2 weights"):
         make_backbone("dinov2-small", weights=broken)
+
+
+def test_learned_plus_geometric_splits_the_descriptor_budget(two_tone_sphere):
+    """geometric_weight w: the learned block keeps 1 - w of the features' squared norm, HKS/WKS w."""
+    from demo2robot.features.config import FeatureConfig
+    from demo2robot.matching.matcher import MatchConfig, prepare_input
+    m = two_tone_sphere
+    learned = prepare_input(m, MatchConfig(vertices=None, features=FeatureConfig(kind="colour", refine=False))).features
+    mixed = prepare_input(m, MatchConfig(vertices=None, features=FeatureConfig(kind="colour", refine=False,
+                                                                               geometric_weight=0.6))).features
+    d = learned.shape[1]
+    assert mixed.shape[1] == d + 32  # 16 HKS + 16 WKS columns beside the learned ones
+    np.testing.assert_allclose(mixed[:, :d], np.sqrt(0.4) * learned, atol=1e-9)
+    # columns of unit area-norm, near-uniform vertex areas: plain squared norms show the split
+    assert np.sum(mixed[:, d:] ** 2) / np.sum(mixed ** 2) == pytest.approx(0.6, abs=0.02)

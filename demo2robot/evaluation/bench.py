@@ -170,12 +170,13 @@ class _Prepared:
 
 def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, BenchMethod], config: MatchConfig,
                 categories: list[str] | None = None, max_instances: int | None = None,
-                report: Callable[[str], None] | None = None) -> BenchResult:
-    by_cat = dataset.categories("test")
+                report: Callable[[str], None] | None = None, split: str = "test") -> BenchResult:
+    """`split`: "test" for scores, "val" for choosing settings (the training set's validation instances)."""
+    by_cat = dataset.categories(split)
     if categories:
         missing = [c for c in categories if c not in by_cat]
         if missing:
-            raise ValueError(f"no test instances for: {', '.join(missing)}")
+            raise ValueError(f"no {split} instances for: {', '.join(missing)}")
         by_cat = {c: by_cat[c] for c in categories}
     if max_instances:
         by_cat = {c: v[:max_instances] for c, v in by_cat.items()}

@@ -31,3 +31,6 @@ class FeatureConfig(BaseModel):
     refine: bool = Field(True, description="False: lifted features straight into the functional map")
     render: RenderConfig = RenderConfig()
     descriptors_per_type: int = Field(16, ge=1, description="HKS times / WKS energies (geometric kinds)")
+    # learned + geometric (issue 15): the learned features' share of the descriptor term goes to HKS/WKS
+    geometric_weight: float = Field(0.0, ge=0.0, lt=1.0, description="share of HKS/WKS beside learned features "
+                                    "(0: learned only); ignored by the geometric kinds")

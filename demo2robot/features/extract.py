@@ -61,10 +61,19 @@ class Extractor:
         lifted = self.lift(vertices, appearance, timed, directions)
         with timed("refine"):
             if self.refiner is None:
-                return fmap_scaled(lifted.features, basis.mass)
-            inputs = refiner_inputs(lifted.features, basis, vertices, self.refiner.config)
-            ops = MeshOperators.of_mesh(basis, vertices, faces)
-            return fmap_scaled(self.refiner.features(inputs, ops), basis.mass)
+                learned = fmap_scaled(lifted.features, basis.mass)
+            else:
+                inputs = refiner_inputs(lifted.features, basis, vertices, self.refiner.config)
+                ops = MeshOperators.of_mesh(basis, vertices, faces)
+                learned = fmap_scaled(self.refiner.features(inputs, ops), basis.mass)
+        w = self.config.geometric_weight
+        if w == 0:
+            return learned
+        with timed("descriptors"):
+            # both blocks carry the same total squared norm (FMAP_CHANNEL_BUDGET); the weights split it,
+            # so the descriptor term keeps its balance against the map's other terms
+            geometric = geometric_features(basis, "geometric", self.config.descriptors_per_type)
+            return np.hstack([np.sqrt(1 - w) * learned, np.sqrt(w) * geometric])
 
     def lift(self, vertices: np.ndarray, appearance: Mesh | None, timed: Timer = lambda stage: nullcontext(),
              directions: np.ndarray | None = None) -> Lifted:

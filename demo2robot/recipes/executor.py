@@ -116,16 +116,9 @@ def demo_stage(recipe: Recipe, config: PerceptionConfig) -> Demo:
     return demo
 
 
-def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | None = None) -> Plan:
-    """`demo`: the recipe's demo where the caller knows it already (validate.check_recipe)."""
-    say = progress or (lambda stage: None)
-    say("processing the demo")
-    config = PerceptionConfig()
+def scan_stage(recipe: Recipe, cal: Calibration, config: PerceptionConfig) -> Scan:
+    """The target scanned (or the stage cache's entry, or the recipe's scanned mesh), in the world."""
     target_path = recipe.path(recipe.target)
-    if demo is None:
-        demo = demo_stage(recipe, config)
-    check_contacts(recipe, demo)  # a wrong index fails now, not after the scan and matching
-    say("scanning the target")
 
     def scan_target():
         rec = open_recording(target_path)
@@ -139,7 +132,44 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         if reused:
             log.info("scan: reused the scanned %s (same recording, settings and code)", target_path.name)
     # the arms plan in the calibration's world: a camera-frame scan goes there through the extrinsic
-    scan = scan_in_world(scan, cal, first_arm_pose)
+    return scan_in_world(scan, cal, first_arm_pose)
+
+
+def matched_step(recipe: Recipe, demo: Demo, scan: Scan, step: Step, maps: dict, prepared: dict, say=None):
+    """(contact, template, target index, target mesh, candidate maps) of a step; `maps` keeps each
+    template-target pair's maps across steps, `prepared` each mesh's remesh, basis and features."""
+    contact = demo.contacts[step.contact]
+    template = demo.templates[contact.object]
+    t_index = choose_target(scan, template, step.target_object)
+    target = scan.objects[t_index]
+    key = (contact.object, t_index)
+    if key not in maps:
+        if say:
+            say(f"matching template {contact.object} to target object {t_index}")
+        inputs = [m for mesh in (template, target) for m in (mesh.vertices, mesh.faces, mesh.vertex_colors)
+                  if m is not None]
+        maps[key], reused = cached_stage("match", inputs, recipe.match, lambda: candidate_maps(
+            prepared, ("template", contact.object), template, ("target", t_index), target, recipe.match))
+        if reused:
+            log.info("matching template %d -> target object %d: reused (same meshes, options and code)",
+                     contact.object, t_index)
+        for kind, candidate in maps[key].items():
+            backbone = candidate.result.features.backbone
+            log.info("matched template %d -> target %d with %s features%s", contact.object, t_index, kind,
+                     f" ({backbone} backbone)" if backbone else "")
+    return contact, template, t_index, target, maps[key]
+
+
+def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | None = None) -> Plan:
+    """`demo`: the recipe's demo where the caller knows it already (validate.check_recipe)."""
+    say = progress or (lambda stage: None)
+    say("processing the demo")
+    config = PerceptionConfig()
+    if demo is None:
+        demo = demo_stage(recipe, config)
+    check_contacts(recipe, demo)  # a wrong index fails now, not after the scan and matching
+    say("scanning the target")
+    scan = scan_stage(recipe, cal, config)
     arms = {name: arm_setup(name, cal) for name in sorted({s.arm for s in recipe.steps})}
     workspace = workspace_of(cal)
     state = {name: np.array(a.cal.home) for name, a in arms.items()}
@@ -148,25 +178,8 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
     maps: dict[tuple[int, int], dict[str, CandidateMap]] = {}
     clock, steps, transferred = 0.0, [], []
     for step in recipe.steps:
-        contact = demo.contacts[step.contact]
-        template = demo.templates[contact.object]
-        t_index = choose_target(scan, template, step.target_object)
-        target = scan.objects[t_index]
-        key = (contact.object, t_index)
-        if key not in maps:
-            say(f"matching template {contact.object} to target object {t_index}")
-            inputs = [m for mesh in (template, target) for m in (mesh.vertices, mesh.faces, mesh.vertex_colors)
-                      if m is not None]
-            maps[key], reused = cached_stage("match", inputs, recipe.match, lambda: candidate_maps(
-                prepared, ("template", contact.object), template, ("target", t_index), target, recipe.match))
-            if reused:
-                log.info("matching template %d -> target object %d: reused (same meshes, options and code)",
-                         contact.object, t_index)
-            for kind, candidate in maps[key].items():
-                backbone = candidate.result.features.backbone
-                log.info("matched template %d -> target %d with %s features%s", contact.object, t_index, kind,
-                         f" ({backbone} backbone)" if backbone else "")
-        choice = transfer_contact(maps[key], template, target, contact, recipe.match)
+        contact, template, t_index, target, step_maps = matched_step(recipe, demo, scan, step, maps, prepared, say)
+        choice = transfer_contact(step_maps, template, target, contact, recipe.match)
         # the primary map's agreement with itself is 1 by definition: only the alternatives' are news
         others = {k: v for k, v in choice.agreement.items() if k != recipe.match.features}
         log.info("step %s: keypoint moved with the %s map (local distortion %s%s)", step.name, choice.features,

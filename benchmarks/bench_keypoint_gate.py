@@ -1,0 +1,104 @@
+"""Keypoint transfer on perturbed task scenes, and the map-choice gate chosen on validation scenes.
+
+Each trial is the task bench's (evaluation/tasks_bench.py): a fresh target instance of every object
+at a random placement, the target recording simulated, the bundled demo. For every recipe step the
+candidate maps are built once (matching/contact_transfer.candidate_maps); the keypoint is then
+moved under each gate setting (`switch_ratio`: an alternative map takes the keypoint only when its
+local distortion is below this times the primary's; `min_agreement`: and only if it agrees with the
+primary on this fraction of the shape) and checked against the ground-truth semantic group.
+
+Validation scenes are bench seeds 100+ (`--seed 100`), the scored ones the task bench's own
+seeds (0: the figures in RESULTS): choose on the first, score the second once.
+
+    .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
+    .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only R,A  # score
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import tempfile
+import time
+from pathlib import Path
+
+from rich.progress import Progress
+
+from demo2robot.evaluation.execution import check_keypoints
+from demo2robot.evaluation.tasks_bench import TRIAL_SEED, trial_spec
+from demo2robot.matching.contact_transfer import transfer_contact
+from demo2robot.perception.frames import PerceptionConfig
+from demo2robot.recipes.executor import demo_stage, matched_step, scan_stage
+from demo2robot.recipes.schema import load_recipe
+from demo2robot.robot.calibration import load_calibration
+from demo2robot.simulation.record import SimConfig, record_sim
+from demo2robot.simulation.tasks import TASKS
+
+ROOT = Path(__file__).resolve().parents[1]
+RATIOS = (1.0, 0.95, 0.9, 0.8, 0.7, 0.0)  # 0: never switch (the primary map alone)
+AGREEMENTS = (0.0, 0.1, 0.25, 0.5)
+
+
+def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates) -> list[dict]:
+    """One row per recipe step of the trial: hit (right object and group) under each gate."""
+    recipe = load_recipe(ROOT / "recipes" / f"{task}.yaml")
+    cal = load_calibration(recipe.path(recipe.calibration))
+    target = workdir / f"{task}_{trial}_target.mcap"
+    record_sim(target, SimConfig(scene=task, role="target", seed=TRIAL_SEED + seed, task_spec=trial_spec(TASKS[task], trial, seed)))
+    recipe = recipe.model_copy(update={"target": target})
+    config = PerceptionConfig()
+    demo, scan = demo_stage(recipe, config), scan_stage(recipe, cal, config)
+    maps, prepared, rows = {}, {}, []
+    for step in recipe.steps:
+        if step.contact >= len(TASKS[task].steps):
+            continue  # a contact the task's ground truth does not name
+        contact, template, _, mesh, candidates = matched_step(recipe, demo, scan, step, maps, prepared)
+        row = {"task": task, "trial": trial, "step": step.name, "hits": {}}
+        for ratio, agreement in gates:
+            options = recipe.match.model_copy(update={"switch_ratio": ratio, "min_agreement": agreement})
+            choice = transfer_contact(candidates, template, mesh, contact, options)
+            k = check_keypoints(task, target, [{"step": step.name, "contact": step.contact,
+                                                "position": mesh.vertices[choice.vertex].tolist()}])[0]
+            row["hits"][f"{ratio:g},{agreement:g}"] = bool(k.hit)
+        rows.append(row)
+    target.unlink(missing_ok=True)
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=100, help="bench seed of the scenes (100+: validation; 0: scored)")
+    ap.add_argument("--trials", type=int, default=4)
+    ap.add_argument("--tasks", default=",".join(TASKS))
+    ap.add_argument("--only", default=None, help="R,A: score this one gate (switch_ratio, min_agreement)")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args()
+    gates = [tuple(float(x) for x in args.only.split(","))] if args.only else list(itertools.product(RATIOS, AGREEMENTS))
+    tasks = args.tasks.split(",")
+    rows, t0 = [], time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="demo2robot-gate-") as tmp, Progress(transient=True) as bar:
+        job = bar.add_task("trials", total=len(tasks) * args.trials)
+        for task in tasks:
+            for k in range(args.trials):
+                bar.update(job, description=f"{task} trial {k + 1}/{args.trials}")
+                rows += trial_hits(task, k, args.seed, Path(tmp), gates)
+                bar.advance(job)
+    n = len(rows)
+    scores = {g: sum(r["hits"][g] for r in rows) for g in rows[0]["hits"]}
+    print(f"seed {args.seed}, {args.trials} trials x {len(tasks)} tasks: {n} keypoints, {time.perf_counter() - t0:.0f} s")
+    for g, hits in sorted(scores.items(), key=lambda kv: -kv[1]):
+        print(f"switch_ratio,min_agreement {g:10s} {hits:3d}/{n} = {100 * hits / n:.1f} %")
+    by_task = {}
+    best = max(scores, key=lambda g: (scores[g], g == "1,0.25"))  # ties: the shipped setting
+    for r in rows:
+        t = by_task.setdefault(r["task"], [0, 0])
+        t[0] += r["hits"][best]
+        t[1] += 1
+    print(f"best {best}: " + ", ".join(f"{t} {h}/{m}" for t, (h, m) in by_task.items()))
+    if args.json:
+        args.json.write_text(json.dumps({"seed": args.seed, "trials": args.trials, "rows": rows, "scores": scores}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
