@@ -92,7 +92,7 @@ def _check_output(path: Path, suffix: str) -> None:
 
 
 def feature_config(features: str, weights: Optional[Path], checkpoint: Optional[Path], no_refiner: bool,
-                   upsample: str, views: int, resolution: int, dinov2_size: str):
+                   upsample: str, views: int, resolution: int, dinov2_size: str, geometric_weight: float = 0.0):
     from demo2robot.features.config import FEATURE_KINDS, FeatureConfig, RenderConfig
 
     if features not in FEATURE_KINDS:
@@ -103,9 +103,12 @@ def feature_config(features: str, weights: Optional[Path], checkpoint: Optional[
         raise InputError(None, f"--dinov2-size must be small, base or large (got '{dinov2_size}')")
     if views < 1 or resolution < 32:
         raise InputError(None, "--views must be at least 1 and --resolution at least 32")
+    if not 0 <= geometric_weight < 1:
+        raise InputError(None, f"--geometric-weight must be at least 0 and below 1 (got {geometric_weight})")
     return FeatureConfig(kind=features, dinov2_size=dinov2_size, weights=str(weights) if weights else None,
                          checkpoint=str(checkpoint) if checkpoint else None, refine=not no_refiner,
-                         render=RenderConfig(views=views, resolution=resolution, upsample=upsample))
+                         render=RenderConfig(views=views, resolution=resolution, upsample=upsample),
+                         geometric_weight=geometric_weight)
 
 
 FEATURES_HELP = ("auto (dinov2 when its weights are local, else colour) | colour (offline default) | randconv | "
@@ -123,6 +126,9 @@ UpsampleOpt = Annotated[str, typer.Option("--upsample", metavar="bilinear|jbu",
                                           help="feature upsampling: bilinear, or jbu (joint bilateral, RGB-guided)")]
 ViewsOpt = Annotated[int, typer.Option("--views", metavar="N", help="rendered views (3 lateral + top + bottom)")]
 ResolutionOpt = Annotated[int, typer.Option("--resolution", metavar="PX", help="render size in pixels (384; 512 optional)")]
+GeometricWeightOpt = Annotated[float, typer.Option(
+    "--geometric-weight", metavar="W", help="learned features: share of the descriptor term given to HKS/WKS beside them "
+                                          "(0: learned only)")]
 
 
 @app.command()
@@ -138,6 +144,7 @@ def match(
     upsample: UpsampleOpt = "bilinear",
     views: ViewsOpt = 5,
     resolution: ResolutionOpt = 384,
+    geometric_weight: GeometricWeightOpt = 0.0,
     keypoints: Optional[Path] = typer.Option(None, metavar="KP.json", help="JSON of source keypoints to transfer (points or vertex ids)"),
     vertices: int = typer.Option(2000, metavar="N", help="remeshing target vertex count (the paper's 2000); 0 = no remeshing"),
     p2p: str = typer.Option("nn", metavar="nn|argmax|hungarian", help="point map from the functional map"),
@@ -157,7 +164,8 @@ def match(
     _check_output(out, ".npz")
     if picture is not None:
         _check_output(picture, ".png")
-    fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size)
+    fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size,
+                        geometric_weight)
     config = MatchConfig(vertices=vertices or None, features=fc, p2p=p2p, zoomout=zoomout or None)
 
     t0 = time.perf_counter()
@@ -222,6 +230,7 @@ def color_transfer(
     upsample: UpsampleOpt = "bilinear",
     views: ViewsOpt = 5,
     resolution: ResolutionOpt = 384,
+    geometric_weight: GeometricWeightOpt = 0.0,
     vertices: int = typer.Option(2000, metavar="N", help="remeshing target vertex count"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (outputs, features used, timings, "
                                                       "counts) on stdout, nothing else"),
@@ -238,7 +247,8 @@ def color_transfer(
         _check_output(png, ".png")
     if vertices < 50:
         raise InputError(None, f"--vertices must be at least 50 (got {vertices})")
-    fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size)
+    fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size,
+                        geometric_weight)
     t0 = time.perf_counter()
     src_mesh, tgt_mesh = _load(source), _load(target)
     if src_mesh.vertex_colors is None and src_mesh.texture is None:
