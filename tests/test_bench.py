@@ -122,7 +122,8 @@ def test_learned_feature_ablations_prepare_their_own_features(dataset):
     config = MatchConfig(vertices=None, features="colour")
     methods = build_methods(["demo2robot", "nn"], ablation=True, config=config)
     assert {"demo2robot-no-refiner", "demo2robot-jbu", "demo2robot-geometric", "lifted-randconv",
-            "demo2robot-no-new-terms"} <= set(methods)
+            "demo2robot-no-new-terms", "demo2robot-plus-geometric"} <= set(methods)
+    assert methods["demo2robot-plus-geometric"].features.geometric_weight > 0
     chosen = {k: methods[k] for k in ("demo2robot", "demo2robot-no-refiner", "demo2robot-geometric")}
     result = run_dataset("synthetic", DenseCorr3D(dataset), chosen, config, categories=["mug"])
     reports = result.report.methods

@@ -20,7 +20,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
-from demo2robot.features.config import GEOMETRIC_KINDS, FeatureConfig
+from demo2robot.features.config import GEOMETRIC_KINDS, MIXED_GEOMETRIC_WEIGHT, FeatureConfig
 from demo2robot.matching.matcher import MatchConfig, MatchInput, lift_map, match_inputs
 
 Method = Callable[[MatchInput, MatchInput], np.ndarray]
@@ -114,6 +114,7 @@ def ablations(config: MatchConfig) -> dict[str, BenchMethod]:
     rows["demo2robot-no-refiner"] = BenchMethod(plain, fc.model_copy(update={"refine": False}))
     rows["demo2robot-jbu"] = BenchMethod(plain, fc.model_copy(update={"render": fc.render.model_copy(update={"upsample": "jbu"})}))
     rows["demo2robot-geometric"] = BenchMethod(plain, FeatureConfig(kind="geometric"))
+    rows["demo2robot-plus-geometric"] = BenchMethod(plain, fc.model_copy(update={"geometric_weight": MIXED_GEOMETRIC_WEIGHT}))
     rows["lifted-randconv"] = BenchMethod(plain, fc.model_copy(update={"kind": "randconv", "refine": False}))
     for name, path in sorted(extra_checkpoints().items()):
         rows[f"demo2robot-{name}"] = BenchMethod(plain, fc.model_copy(update={"checkpoint": str(path), "kind": backbone_of(path)}))

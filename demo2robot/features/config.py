@@ -10,6 +10,7 @@ Upsampler = Literal["bilinear", "jbu"]  # here, not in upsample.py: checking a r
 FeatureKind = Literal["auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric"]
 FEATURE_KINDS: tuple[str, ...] = ("auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric")
 GEOMETRIC_KINDS = ("hks", "wks", "geometric")
+MIXED_GEOMETRIC_WEIGHT = 0.99  # validation All AUC 0.856 vs 0.740 learned alone, 0.784 geometric alone
 
 
 class RenderConfig(BaseModel):
@@ -31,6 +32,7 @@ class FeatureConfig(BaseModel):
     refine: bool = Field(True, description="False: lifted features straight into the functional map")
     render: RenderConfig = RenderConfig()
     descriptors_per_type: int = Field(16, ge=1, description="HKS times / WKS energies (geometric kinds)")
-    # learned + geometric (issue 15): the learned features' share of the descriptor term goes to HKS/WKS
+    # learned + geometric (issue 15): a share of the descriptor term goes to HKS/WKS beside the learned
+    # features; MIXED_GEOMETRIC_WEIGHT is the share chosen on validation (benchmarks/bench_feature_mix.py)
     geometric_weight: float = Field(0.0, ge=0.0, lt=1.0, description="share of HKS/WKS beside learned features "
                                     "(0: learned only); ignored by the geometric kinds")

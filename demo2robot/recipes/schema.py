@@ -46,8 +46,10 @@ class MatchOptions(BaseModel):
     # symmetric shapes (a pen's grip onto its back end) that intrinsic HKS/WKS features get right
     alternatives: list[str] = Field(default_factory=lambda: ["geometric"])
     transfer_radius: float = Field(0.01, ge=0, description="m: a keypoint moves as the medoid of this patch's image")
-    switch_ratio: float = Field(1.0, ge=0, description="an alternative map takes a keypoint when its local "
-                                "distortion is below this times the primary map's (1: the least distorted)")
+    # 0.9: a margin, so that a near tie (0.0324 vs 0.0323) keeps the primary map; chosen on validation
+    # scenes (benchmarks/bench_keypoint_gate.py --seed 100: 26 / 30 keypoints vs 25 / 30 at 1.0)
+    switch_ratio: float = Field(0.9, ge=0, description="an alternative map takes a keypoint when its local "
+                                "distortion is below this times the primary map's (1: the least distorted; 0: never)")
     # and only if it is the same global solution: HKS/WKS cannot break a shape's symmetries, and a
     # flipped map (a shoe's heel sent to its toe) is as undistorted as the right one. Measured: the
     # shoe's mirrored map agrees on 5 %, the other pairs' HKS/WKS maps on 26-100 % (benchmarks/RESULTS.md)
