@@ -120,3 +120,18 @@ def test_contacts_are_checked_right_after_the_demo_stage_before_the_scan(tmp_pat
     assert str(exc.value) == (f"{recipe.source}: line {line}: step {recipe.steps[0].name!r}: contact 7, but the demo "
                               "has contacts 0-1 (peel_banana_demo.mcap)")
     assert stages == ["processing the demo"]
+
+
+def test_inputs_are_judged_by_their_contents_all_at_once(tmp_path):
+    """A demo that is a YAML file and a target named .mcap that holds text: both said, with what each
+    may be, before any stage."""
+    fake = tmp_path / "fake.mcap"
+    fake.write_text("not an mcap")
+
+    def edit(d):
+        d["demo"] = str(ROOT / "calib" / "dual_arm.yaml")
+        d["target"] = str(fake)
+    proc = run_cli("execute", _recipe(tmp_path, edit), "--dry-run")
+    assert_one_line_error(proc, "demo: dual_arm.yaml is not a recording this reads",
+                          "(expected a recording or a processed demo folder)",
+                          "target: fake.mcap is not an MCAP file", "(expected a recording or a scanned mesh")

@@ -43,6 +43,7 @@ def check_recipe(path: str | Path) -> CheckedRecipe:
     """The recipe, its calibration and what is known of the demo, or one InputError with every problem
     of both files."""
     doc, recipe, problems, inputs = _recipe_file(Path(path))
+    problems += _content_problems(doc, inputs)
     cal, cal_problems, arms = _calibration(inputs.get("calibration"))
     steps = _steps(recipe, doc)
     if arms:
@@ -107,6 +108,28 @@ def _recipe_file(path: Path) -> tuple[YamlFile, Recipe | None, list[Problem], di
     if recipe is not None:
         recipe.source = path.resolve()
     return doc, recipe, problems, inputs
+
+
+def _content_problems(doc: YamlFile, inputs: dict[str, Path]) -> list[Problem]:
+    """demo and target files whose contents are not what they can be (told by their first bytes, not
+    their names): a recording, or for the target also a scanned mesh; folders are judged when read."""
+    from demo2robot.io.formats.detect import MCAP_MAGIC, detect_format
+    from demo2robot.perception.outputs import MESH_SUFFIXES
+    problems = []
+    for name in ("demo", "target"):
+        p = inputs.get(name)
+        if p is None or p.is_dir() or (name == "target" and p.suffix.lower() in MESH_SUFFIXES):
+            continue
+        try:
+            detect_format(p)
+            with open(p, "rb") as f:
+                head = f.read(len(MCAP_MAGIC))
+            if p.suffix.lower() == ".mcap" and head != MCAP_MAGIC:
+                raise InputError(p, "is not an MCAP file (it does not start with the MCAP magic bytes)")
+        except InputError as exc:
+            what = "a recording or a scanned mesh (.ply, .obj, ...)" if name == "target" else "a recording or a processed demo folder"
+            problems.append((doc.line((name,)), f"{name}: {p.name} {exc.problem} (expected {what})"))
+    return problems
 
 
 def _calibration(path: Path | None) -> tuple[Calibration | None, list[Problem], list[str]]:
