@@ -8,7 +8,9 @@ local distortion is below this times the primary's; `min_agreement`: and only if
 primary on this fraction of the shape) and checked against the ground-truth semantic group.
 
 Validation scenes are bench seeds 100+ (`--seed 100`), the scored ones the task bench's own
-seeds (0: the figures in RESULTS): choose on the first, score the second once.
+seeds (0: the figures in RESULTS): choose on the first, score the second once. `--remesh fast,paper`
+matches every trial with each remeshing search (match.remesh, issue 15 item 10) on the same scene
+and perception, one row per search.
 
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only "R,A;1,0.25"  # score
@@ -40,8 +42,8 @@ RATIOS = (1.0, 0.95, 0.9, 0.8, 0.7, 0.0)  # 0: never switch (the primary map alo
 AGREEMENTS = (0.0, 0.1, 0.25, 0.5)
 
 
-def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates) -> list[dict]:
-    """One row per recipe step of the trial: hit (right object and group) under each gate."""
+def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates, remeshes=("fast",)) -> list[dict]:
+    """One row per recipe step of the trial and remeshing search: hit (right object and group) under each gate."""
     recipe = load_recipe(ROOT / "recipes" / f"{task}.yaml")
     cal = load_calibration(recipe.path(recipe.calibration))
     target = workdir / f"{task}_{trial}_target.mcap"
@@ -49,12 +51,21 @@ def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates) -> list[d
     recipe = recipe.model_copy(update={"target": target})
     config = PerceptionConfig()
     demo, scan = demo_stage(recipe, config), scan_stage(recipe, cal, config)
+    rows = []
+    for remesh in remeshes:
+        rows += _step_hits(recipe.model_copy(update={"match": recipe.match.model_copy(update={"remesh": remesh})}),
+                           task, trial, demo, scan, target, gates)
+    target.unlink(missing_ok=True)
+    return rows
+
+
+def _step_hits(recipe, task: str, trial: int, demo, scan, target: Path, gates) -> list[dict]:
     maps, prepared, rows = {}, {}, []
     for step in recipe.steps:
         if step.contact >= len(TASKS[task].steps):
             continue  # a contact the task's ground truth does not name
         contact, template, _, mesh, candidates = matched_step(recipe, demo, scan, step, maps, prepared)
-        row = {"task": task, "trial": trial, "step": step.name, "hits": {}}
+        row = {"task": task, "trial": trial, "step": step.name, "remesh": recipe.match.remesh, "hits": {}}
         for ratio, agreement in gates:
             options = recipe.match.model_copy(update={"switch_ratio": ratio, "min_agreement": agreement})
             choice = transfer_contact(candidates, template, mesh, contact, options)
@@ -62,32 +73,13 @@ def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates) -> list[d
                                                 "position": mesh.vertices[choice.vertex].tolist()}])[0]
             row["hits"][f"{ratio:g},{agreement:g}"] = bool(k.hit)
         rows.append(row)
-    target.unlink(missing_ok=True)
     return rows
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seed", type=int, default=100, help="bench seed of the scenes (100+: validation; 0: scored)")
-    ap.add_argument("--trials", type=int, default=4)
-    ap.add_argument("--tasks", default=",".join(TASKS))
-    ap.add_argument("--only", default=None, help="R,A[;R,A...]: score only these gates (switch_ratio, min_agreement)")
-    ap.add_argument("--json", type=Path, default=None)
-    args = ap.parse_args()
-    gates = ([tuple(float(x) for x in g.split(",")) for g in args.only.split(";")] if args.only
-             else list(itertools.product(RATIOS, AGREEMENTS)))
-    tasks = args.tasks.split(",")
-    rows, t0 = [], time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="demo2robot-gate-") as tmp, Progress(transient=True) as bar:
-        job = bar.add_task("trials", total=len(tasks) * args.trials)
-        for task in tasks:
-            for k in range(args.trials):
-                bar.update(job, description=f"{task} trial {k + 1}/{args.trials}")
-                rows += trial_hits(task, k, args.seed, Path(tmp), gates)
-                bar.advance(job)
+def report(rows: list[dict], title: str, seconds: float) -> None:
     n = len(rows)
     scores = {g: sum(r["hits"][g] for r in rows) for g in rows[0]["hits"]}
-    print(f"seed {args.seed}, {args.trials} trials x {len(tasks)} tasks: {n} keypoints, {time.perf_counter() - t0:.0f} s")
+    print(f"{title}: {n} keypoints, {seconds:.0f} s")
     for g, hits in sorted(scores.items(), key=lambda kv: -kv[1]):
         print(f"switch_ratio,min_agreement {g:10s} {hits:3d}/{n} = {100 * hits / n:.1f} %")
     by_task = {}
@@ -97,8 +89,34 @@ def main() -> None:
         t[0] += r["hits"][best]
         t[1] += 1
     print(f"best {best}: " + ", ".join(f"{t} {h}/{m}" for t, (h, m) in by_task.items()))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=100, help="bench seed of the scenes (100+: validation; 0: scored)")
+    ap.add_argument("--trials", type=int, default=4)
+    ap.add_argument("--tasks", default=",".join(TASKS))
+    ap.add_argument("--only", default=None, help="R,A[;R,A...]: score only these gates (switch_ratio, min_agreement)")
+    ap.add_argument("--remesh", default="fast", help="remeshing searches to match with, comma list (fast, paper)")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args()
+    remeshes = tuple(args.remesh.split(","))
+    gates = ([tuple(float(x) for x in g.split(",")) for g in args.only.split(";")] if args.only
+             else list(itertools.product(RATIOS, AGREEMENTS)))
+    tasks = args.tasks.split(",")
+    rows, t0 = [], time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="demo2robot-gate-") as tmp, Progress(transient=True) as bar:
+        job = bar.add_task("trials", total=len(tasks) * args.trials)
+        for task in tasks:
+            for k in range(args.trials):
+                bar.update(job, description=f"{task} trial {k + 1}/{args.trials}")
+                rows += trial_hits(task, k, args.seed, Path(tmp), gates, remeshes)
+                bar.advance(job)
+    for remesh in remeshes:
+        report([r for r in rows if r["remesh"] == remesh], f"seed {args.seed}, {args.trials} trials x {len(tasks)} "
+               f"tasks, remesh {remesh}", time.perf_counter() - t0)
     if args.json:
-        args.json.write_text(json.dumps({"seed": args.seed, "trials": args.trials, "rows": rows, "scores": scores}, indent=1))
+        args.json.write_text(json.dumps({"seed": args.seed, "trials": args.trials, "rows": rows}, indent=1))
 
 
 if __name__ == "__main__":

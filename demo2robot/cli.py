@@ -147,6 +147,8 @@ def match(
     geometric_weight: GeometricWeightOpt = 0.0,
     keypoints: Optional[Path] = typer.Option(None, metavar="KP.json", help="JSON of source keypoints to transfer (points or vertex ids)"),
     vertices: int = typer.Option(2000, metavar="N", help="remeshing target vertex count (the paper's 2000); 0 = no remeshing"),
+    remesh: str = typer.Option("paper", metavar="paper|fast", help="remeshing search: the paper's, or fast (unchecked, "
+                               "for big fused scans; see the README)"),
     p2p: str = typer.Option("nn", metavar="nn|argmax|hungarian", help="point map from the functional map"),
     zoomout: int = typer.Option(50, metavar="K", help="refine the functional map with ZoomOut up to this many eigenfunctions (0 = off)"),
     picture: Optional[Path] = typer.Option(None, metavar="PNG", help="also write a correspondence picture (.png)"),
@@ -159,6 +161,8 @@ def match(
 
     if p2p not in ("nn", "argmax", "hungarian"):
         raise InputError(None, f"--p2p must be nn, argmax or hungarian (got '{p2p}')")
+    if remesh not in ("paper", "fast"):
+        raise InputError(None, f"--remesh must be paper or fast (got '{remesh}')")
     if vertices and vertices < 50:
         raise InputError(None, f"--vertices must be 0 or at least 50 (got {vertices})")
     _check_output(out, ".npz")
@@ -166,7 +170,8 @@ def match(
         _check_output(picture, ".png")
     fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size,
                         geometric_weight)
-    config = MatchConfig(vertices=vertices or None, features=fc, p2p=p2p, zoomout=zoomout or None)
+    config = MatchConfig(vertices=vertices or None, features=fc, p2p=p2p, zoomout=zoomout or None,
+                         fast_remesh=remesh == "fast")
 
     t0 = time.perf_counter()
     src_mesh, tgt_mesh = _load(source), _load(target)

@@ -57,7 +57,7 @@ def test_report_json_has_exactly_the_contract_shape(dataset, tmp_path):
     methods = build_methods(["demo2robot", "nn", "hungarian"], ablation=True, config=config)
     result = run_dataset("synthetic", DenseCorr3D(dataset), methods, config)
     data = json.loads(write_json(result.report, tmp_path / "r.json").read_text())
-    assert set(data) == {"suite", "methods"} and data["suite"] == "synthetic"
+    assert set(data) == {"suite", "methods", "warnings"} and data["suite"] == "synthetic" and data["warnings"] == []
     assert set(data["methods"]) == {"demo2robot", "nn", "hungarian", "demo2robot-no-entropy",
                                     "demo2robot-no-sum-to-1", "demo2robot-no-new-terms", "demo2robot-no-zoomout"}
     for rep in data["methods"].values():
@@ -78,15 +78,21 @@ def test_report_json_has_exactly_the_contract_shape(dataset, tmp_path):
 
 def test_bench_on_a_pair_list_via_cli(tmp_path):
     from demo2robot.datasets.samples import blob_creature
+    from demo2robot.geometry.mesh import Mesh
 
-    a = save_mesh(blob_creature(1, subdivisions=3, rotate=False).mesh, tmp_path / "a.ply")
-    b = save_mesh(blob_creature(1, subdivisions=3, rotate=True).mesh, tmp_path / "b.ply")  # same shape, moved
+    def plain(m):  # geometry only: no vertex colours
+        return Mesh(m.vertices, m.faces, name=m.name)
+    a = save_mesh(plain(blob_creature(1, subdivisions=3, rotate=False).mesh), tmp_path / "a.ply")
+    b = save_mesh(plain(blob_creature(1, subdivisions=3, rotate=True).mesh), tmp_path / "b.ply")  # same shape, moved
     (tmp_path / "pairs.txt").write_text(f"{a.name} {b.name} - - blob\n")
-    proc = run_cli("bench", "--pairs", tmp_path / "pairs.txt", "--methods", "demo2robot,nn", "--features", "geometric",
+    # default features (auto) on untextured shapes: HKS/WKS for the whole run, said in the report
+    proc = run_cli("bench", "--pairs", tmp_path / "pairs.txt", "--methods", "demo2robot,nn",
                    "--json", tmp_path / "p.json", "--plot", tmp_path / "p.png", "--markdown", tmp_path / "p.md")
     assert proc.returncode == 0, proc.stderr
     data = json.loads((tmp_path / "p.json").read_text())
     assert data["suite"] == "pairs"
+    (warning,) = data["warnings"]
+    assert "no texture or vertex colours" in warning and "geometric features" in warning
     assert data["methods"]["demo2robot"]["categories"]["blob"]["auc"] > 0.5
     assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
 

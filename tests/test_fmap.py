@@ -11,7 +11,7 @@ from demo2robot.geometry.descriptors import geometric_features
 from demo2robot.matching.fmap import (
     FmapConfig, build_problem, energy_and_grad, energy_terms, entropy_samples_of, fit_functional_map, soft_map,
 )
-from demo2robot.matching.pointwise import extract_p2p, zoomout
+from demo2robot.matching.pointwise import extract_p2p, zoomout, zoomout_sizes
 
 from conftest import random_rotation
 
@@ -103,6 +103,16 @@ def test_self_match_of_moved_remeshed_copy_has_small_geodesic_error(self_pair):
         m = extract_p2p(result.C, p["bs"], p["bt"], method)
         assert m.shape == (p["tgt"].n_vertices,) and m.min() >= 0 and m.max() < p["src"].n_vertices
         assert geodesic_errors(p["src"].vertices, p["src"].faces, m, p["truth"]).mean() < 0.1
+
+
+def test_one_zoomout_run_gives_the_map_of_every_smaller_size(self_pair):
+    p = self_pair
+    C0 = np.eye(10)[:, :8]  # a non-square start, as a fit with k_N != k_M gives
+    sizes = [8, 20, 35, 60, 500]  # at the start, in between, and beyond the bases (clipped)
+    at = zoomout_sizes(C0, p["bs"], p["bt"], sizes)
+    for size in sizes:
+        assert np.array_equal(at[size], zoomout(C0, p["bs"], p["bt"], size)), size
+    assert at[8] is C0 and at[500].shape == (min(p["bs"].k, p["bt"].k),) * 2
 
 
 def _soft_assignment_stats(C, bs, bt):

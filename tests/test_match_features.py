@@ -14,6 +14,13 @@ from test_cli import run_cli
 LEARNED_STAGES = {"load", "remesh", "operators", "render", "backbone", "lift", "refine", "fmap", "p2p", "total"}
 
 
+def _match_json(*args) -> tuple[dict, str]:
+    """`match ARGS --json`, which must succeed: (its summary, its stderr)."""
+    proc = run_cli("match", *args, "--json")
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout), proc.stderr
+
+
 @pytest.fixture(scope="module")
 def mugs(tmp_path_factory):
     d = tmp_path_factory.mktemp("mugs")
@@ -98,27 +105,47 @@ def test_auto_with_dinov2_but_no_refiner_runs_and_warns(mugs, tmp_path):
 
     folder = tmp_path / "dino"
     Dinov2Model(Dinov2Config(hidden_size=32, num_hidden_layers=1, num_attention_heads=2, intermediate_size=64)).save_pretrained(folder)
-    proc = run_cli("match", *mugs, "--out", tmp_path / "m.npz", "--features", "auto", "--weights", folder,
-                   "--vertices", 300, "--resolution", 112, "--json")
-    assert proc.returncode == 0, proc.stderr
-    s = json.loads(proc.stdout)
+    s, stderr = _match_json(*mugs, "--out", tmp_path / "m.npz", "--features", "auto", "--weights", folder,
+                            "--vertices", 300, "--resolution", 112)
     assert s["features"]["backbone"] == "dinov2-base" and s["features"]["refiner"] is None
     # the paper's weakest ablation is never taken silently: on stderr and in the JSON, with the way out
     (warning,) = s["features"]["warnings"]
     assert "weakest ablation" in warning and "demo2robot train --backbone dinov2-base --weights DIR" in warning
-    assert warning in proc.stderr
+    assert warning in stderr
 
 
-def test_uncoloured_mesh_falls_back_to_shading_with_a_warning(tmp_path):
+def test_auto_on_an_untextured_pair_takes_geometric_features_and_says_so(mugs, tmp_path):
     from demo2robot.datasets.samples import blob_creature
     from demo2robot.geometry.mesh import Mesh
     from demo2robot.io.meshes import save_mesh
 
     m = blob_creature(1, subdivisions=3).mesh
-    a = save_mesh(Mesh(m.vertices, m.faces, name="plain"), tmp_path / "plain.off")
-    proc = run_cli("match", a, a, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour")
-    assert proc.returncode == 0, proc.stderr
-    assert "no texture or vertex colours: features come from shading only" in proc.stderr
+    plain = save_mesh(Mesh(m.vertices, m.faces, name="plain"), tmp_path / "plain.off")
+    # one untextured side is enough: both meshes of a pair must carry the same features
+    for a, b in ((plain, plain), (mugs[0], plain)):
+        s, stderr = _match_json(a, b, "--out", tmp_path / "m.npz", "--vertices", 300)
+        assert s["features"]["kind"] == "geometric" and s["features"]["backbone"] is None
+        (warning,) = s["features"]["warnings"]
+        assert "plain: no texture or vertex colours" in warning and "geometric features" in warning
+        assert warning in stderr
+    # a backbone the user names is kept: it renders the plain mesh grey, and the log says so
+    s, stderr = _match_json(mugs[0], plain, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour")
+    assert s["features"]["kind"] == "colour"
+    assert "plain has no texture or vertex colours: features come from shading only" in stderr
+
+
+def test_candidate_maps_match_an_untextured_target_with_geometric_features():
+    from demo2robot.datasets.samples import blob_creature
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.matching.contact_transfer import candidate_maps
+    from demo2robot.recipes.schema import MatchOptions
+
+    mug = make_instance(CATEGORIES["mug"], 0).color_mesh
+    m = blob_creature(1, subdivisions=3).mesh
+    options = MatchOptions(vertices=400, zoomout_sizes=[30])
+    maps = candidate_maps({}, "a", mug, "b", Mesh(m.vertices, m.faces, name="plain"), options)
+    assert list(maps) == ["geometric"]  # auto and its geometric alternative are one candidate
+    assert maps["geometric"].result.features.kind == "geometric"
 
 
 def test_color_transfer_writes_a_coloured_simplified_target(mugs, tmp_path):

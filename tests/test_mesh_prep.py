@@ -6,7 +6,7 @@ from PIL import Image
 from demo2robot.datasets.samples import blob_creature
 from demo2robot.geometry.mesh import Mesh, clean, largest_component, normalise
 from demo2robot.geometry.prepare import prepare_mesh
-from demo2robot.geometry.remesh import remesh_to_budget
+from demo2robot.geometry.remesh import DECIMATE_ABOVE, next_length, remesh_to_budget
 from demo2robot.io.meshes import load_mesh, save_mesh
 
 
@@ -93,6 +93,77 @@ def test_remesh_reaches_budget_from_below(target):
     edges = out.vertices[out.faces[:, [1, 2, 0]]] - out.vertices[out.faces]
     lengths = np.linalg.norm(edges, axis=2).ravel()
     assert lengths.std() / lengths.mean() < 0.35  # isotropic: edge lengths close to uniform
+
+
+def _counting_remesh(monkeypatch) -> list[tuple[int, bool]]:
+    """(input vertices, surface check) of every pymeshlab remeshing call."""
+    import demo2robot.geometry.remesh as remesh
+
+    calls = []
+    real = remesh.isotropic_remesh
+
+    def counted(v, f, length, iterations=10, check_surface=True):
+        calls.append((len(v), check_surface))
+        return real(v, f, length, iterations, check_surface)
+    monkeypatch.setattr(remesh, "isotropic_remesh", counted)
+    return calls
+
+
+def test_fast_remesh_decimates_big_inputs_and_stays_within_budget(monkeypatch):
+    import demo2robot.geometry.remesh as remesh
+    from demo2robot.geometry.surface import closest_points
+
+    mesh, _ = normalise(blob_creature(2, subdivisions=5).mesh)
+    target = 1000
+    assert mesh.n_vertices > DECIMATE_ABOVE * target
+    calls = _counting_remesh(monkeypatch)
+    out = remesh_to_budget(mesh, target, fast=True)
+    assert 0.75 * target <= out.n_vertices <= target
+    # every call remeshes the decimated mesh, unchecked, and the aimed lengths need few of them
+    assert calls and all(n <= 1.1 * DECIMATE_ABOVE * target and not checked for n, checked in calls)
+    assert len(calls) <= 3
+    edges = out.vertices[out.faces[:, [1, 2, 0]]] - out.vertices[out.faces]
+    lengths = np.linalg.norm(edges, axis=2).ravel()
+    assert lengths.std() / lengths.mean() < 0.35
+
+    # the decimation keeps the surface (under 1 mm on the 0.3 m shape), and the remesh from it is as
+    # close to the input as the paper's search on the input itself
+    def gap(m):
+        return np.linalg.norm(closest_points(m.vertices, m.faces, mesh.vertices).points - mesh.vertices, axis=1)
+    decimated = clean(Mesh(*remesh.decimate(mesh.vertices, mesh.faces, int(DECIMATE_ABOVE * target))))
+    assert gap(decimated).max() < 1e-3
+    paper = remesh_to_budget(mesh, target)
+    assert np.percentile(gap(out), 99) < 1.25 * np.percentile(gap(paper), 99) + 5e-4
+
+
+def test_fast_remesh_falls_back_to_the_checked_search_where_a_thin_part_collapses(monkeypatch):
+    import demo2robot.geometry.remesh as remesh
+
+    mesh, _ = normalise(blob_creature(2, subdivisions=4).mesh)
+    calls = _counting_remesh(monkeypatch)
+    # any gap counts as a collapsed part: the paper's checked search on the input, exactly
+    monkeypatch.setattr(remesh, "THIN_PART_GAP", 0.0)
+    out = remesh_to_budget(mesh, 500, fast=True)
+    assert not calls[0][1] and calls[-1] == (mesh.n_vertices, True)
+    paper = remesh_to_budget(mesh, 500)
+    assert np.array_equal(out.vertices, paper.vertices) and np.array_equal(out.faces, paper.faces)
+    # no gap counts: the unchecked result stands
+    calls.clear()
+    monkeypatch.setattr(remesh, "THIN_PART_GAP", np.inf)
+    remesh_to_budget(mesh, 500, fast=True)
+    assert calls and not any(checked for _, checked in calls)
+
+
+def test_next_length_follows_the_measured_exponent_and_always_grows():
+    # count ~ length^-2 seen once: the equilateral guess
+    assert next_length([(1.0, 4000)], 1000) == pytest.approx(2.0)
+    # a stalled count (length^-1 between two tries) asks for a bigger step than the equilateral guess
+    assert next_length([(1.0, 4000), (2.0, 2000)], 1000) == pytest.approx(4.0)
+    # an exponent outside 1..3 is clipped; a count that did not move still grows the length
+    assert next_length([(1.0, 4000), (1.1, 4000)], 1000) > 1.1
+    assert next_length([(1.0, 1001)], 1000) >= 1.01
+    # from a count under the aim, a shorter length (the way back from a probe far under budget)
+    assert next_length([(1.0, 500)], 1000) == pytest.approx(0.5 ** 0.5)
 
 
 def test_prepare_maps_back_to_input_and_samples_colours():

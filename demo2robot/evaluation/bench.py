@@ -25,6 +25,7 @@ from pydantic import BaseModel
 from demo2robot.datasets.densecorr3d import DenseCorr3D, Instance
 from demo2robot.evaluation.methods import BenchMethod
 from demo2robot.features.config import FeatureConfig
+from demo2robot.features.extract import auto_for_appearance
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.evaluation.metrics import AUC_THRESHOLDS, accuracy_curve, distance_to_groups, geodesic_errors, semantic_errors
 from demo2robot.evaluation.pairs import ground_truth_rows, read_pairs
@@ -60,6 +61,7 @@ class MethodReport(BaseModel):
 class BenchReport(BaseModel):
     suite: str
     methods: dict[str, MethodReport]
+    warnings: list[str] = []  # e.g. `auto` features on untextured shapes taken as HKS/WKS
 
 
 @dataclass
@@ -143,14 +145,18 @@ def _run(suite: str, jobs, methods: dict[str, BenchMethod], held_out: set[str], 
         # per-mesh preparation (remesh, operators, features) is shared by the pairs; pyFM builds its own bases inside its time
         extra = 0.0 if name == "pyfm" else prepared.seconds.get(prepared.key(methods[name].features), 0.0)
         reports[name], curves[name] = _summarise(tally, held_out, extra)
-    return BenchResult(BenchReport(suite=suite, methods=reports), curves, held_out)
+    return BenchResult(BenchReport(suite=suite, methods=reports, warnings=prepared.warnings), curves, held_out)
 
 
 class _Prepared:
     """MatchInputs made once per (features, mesh) and reused across pairs and methods; timed per features."""
 
-    def __init__(self, config: MatchConfig):
-        self.config = config
+    def __init__(self, config: MatchConfig, meshes=()):
+        """`meshes`: every mesh the run renders; `auto` features become HKS/WKS for the whole run
+        when one of them has no texture or vertex colours (both sides of a pair need the same)."""
+        features, warning = auto_for_appearance(config.features, meshes)
+        self.config = config.model_copy(update={"features": features})
+        self.warnings = [warning] if warning else []
         self.cache: dict[tuple[str, str], MatchInput] = {}
         self.seconds: dict[str, float] = {}
 
@@ -181,7 +187,6 @@ def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, BenchMethod
     if max_instances:
         by_cat = {c: v[:max_instances] for c, v in by_cat.items()}
     held_out = dataset.held_out() & set(by_cat)
-    prepared = _Prepared(config.model_copy(update={"vertices": None}))  # simple_mesh is already the remesh
     group_dist: dict[str, np.ndarray] = {}
 
     colour: dict[str, Mesh | None] = {}  # each color_mesh parsed once, whatever the feature configs
@@ -190,6 +195,11 @@ def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, BenchMethod
         if inst.id not in colour:
             colour[inst.id] = load_mesh(inst.color_mesh_path) if inst.color_mesh_path.exists() else None
         return colour[inst.id]
+
+    # what gets rendered: color_mesh, else simple_mesh itself (matcher.prepare_input)
+    shown = ([i.simple_mesh if appearance(i) is None else appearance(i) for cat in by_cat.values() for i in cat]
+             if config.features.kind == "auto" else [])
+    prepared = _Prepared(config.model_copy(update={"vertices": None}), shown)  # simple_mesh is already the remesh
 
     def ref(inst: Instance) -> MeshRef:
         return inst.id, lambda: (inst.simple_mesh, appearance(inst))
@@ -214,13 +224,14 @@ def semantic_scorer(a: Instance, b: Instance, dist: np.ndarray):
 def run_pairs(pairs_file: str | Path, methods: dict[str, BenchMethod], config: MatchConfig,
               report: Callable[[str], None] | None = None) -> BenchResult:
     specs = read_pairs(pairs_file)
-    prepared = _Prepared(config)
     meshes: dict[Path, Mesh] = {}
 
     def mesh(path: Path) -> Mesh:
         if path not in meshes:
             meshes[path] = load_mesh(path)
         return meshes[path]
+    shown = [mesh(p) for spec in specs for p in (spec.source, spec.target)] if config.features.kind == "auto" else []
+    prepared = _Prepared(config, shown)
 
     def jobs():
         for spec in specs:

@@ -87,7 +87,7 @@ class Extractor:
 
 
 def render(mesh: Mesh, config: RenderConfig, directions: np.ndarray | None = None) -> list[View]:
-    if mesh.vertex_colors is None and mesh.texture is None:
+    if not has_appearance(mesh):
         log.warning("%s has no texture or vertex colours: features come from shading only", mesh.name or "a mesh")
     dirs = view_directions(config.views) if directions is None else directions
     return render_views(mesh, cameras_for(mesh.vertices, dirs, config.resolution, config.distance))
@@ -102,6 +102,27 @@ def fmap_scaled(features: np.ndarray, mass: np.ndarray) -> np.ndarray:
     whatever the feature width."""
     f = area_normalise(features.astype(np.float64), mass)
     return f * np.sqrt(FMAP_CHANNEL_BUDGET / f.shape[1])
+
+
+def has_appearance(mesh: Mesh | None) -> bool:
+    return mesh is not None and (mesh.vertex_colors is not None or mesh.texture is not None)
+
+
+def auto_for_appearance(config: FeatureConfig, meshes) -> tuple[FeatureConfig, str | None]:
+    """(config, warning): `auto` becomes HKS/WKS when a mesh to match has no texture or vertex colours.
+
+    A rendering backbone then sees shading only, and both meshes of a pair must carry the same
+    features; issue 15 measured the colour default at 2.14x pyFM's error on untextured shapes, HKS/WKS
+    in the same solver at 1.48x. Any other kind the user names is kept as asked."""
+    if config.kind != "auto":
+        return config, None
+    bare = [m.name or "a mesh" for m in meshes if not has_appearance(m)]
+    if not bare:
+        return config, None
+    warning = (f"{', '.join(bare[:3])}{' and others' if len(bare) > 3 else ''}: no texture or vertex colours, "
+               f"so --features auto uses geometric features (HKS + WKS): a rendering backbone would see shading only")
+    log.warning("%s", warning)
+    return config.model_copy(update={"kind": "geometric", "geometric_weight": 0.0}), warning
 
 
 def resolve_features(config: FeatureConfig) -> Extractor:

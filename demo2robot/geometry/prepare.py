@@ -32,14 +32,16 @@ class PreparedMesh:
         return values_on_remesh[self.from_input]
 
 
-def prepare_mesh(mesh: Mesh, target_vertices: int | None = 2000, merge_fraction: float = 0.01) -> PreparedMesh:
+def prepare_mesh(mesh: Mesh, target_vertices: int | None = 2000, merge_fraction: float = 0.01,
+                 fast_remesh: bool = False) -> PreparedMesh:
+    """`fast_remesh`: remesh_to_budget's fast search instead of the paper's."""
     normalised, transform = normalise(mesh)
     work = clean(normalised)
     if target_vertices:
         if merge_fraction > 0:
             v, f = merge_close_vertices(work.vertices, work.faces, merge_fraction)
             work = clean(Mesh(v, f, name=mesh.name))
-        work = remesh_to_budget(work, target_vertices)
+        work = remesh_to_budget(work, target_vertices, fast=fast_remesh)
     on_input = closest_points(normalised.vertices, normalised.faces, work.vertices)
     colors = normalised.sample_colors(on_input.face_ids, on_input.bary)
     work = replace(work, vertex_colors=colors, texture=None, name=mesh.name)

@@ -14,9 +14,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from demo2robot.features.config import FeatureConfig
+from demo2robot.features.extract import auto_for_appearance
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.matching.local_quality import choose_map, local_distortion, map_agreement, medoid, patch_transfer
-from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs, prepare_input, with_features
+from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs_at_sizes, prepare_input, with_features
 
 
 @dataclass(frozen=True)
@@ -36,19 +38,20 @@ class KeypointTransfer:
 def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Mesh, options) -> dict[str, CandidateMap]:
     """One candidate per feature set (the recipe's `features`, then `alternatives`; "a+b" is the two
     sets side by side, each scaled to unit mean squared norm over both meshes). `cache` keeps each
-    mesh's remesh, basis and features across pairs and calls; `options` is a recipe's MatchOptions."""
+    mesh's remesh, basis and features across pairs and calls; `options` is a recipe's MatchOptions.
+    `auto` features on a pair with an untextured mesh (a user's scanned mesh file) are HKS/WKS."""
+    if options.features == "auto" and auto_for_appearance(FeatureConfig(), [source, target])[1]:
+        options = options.model_copy(update={"features": "geometric"})
     src, tgt = _prepared(cache, source_key, source, options), _prepared(cache, target_key, target, options)
-    config = MatchConfig(features=options.features, vertices=options.vertices)
+    config = _config(options)
     out = {}
     for kind in _kinds(options):
         parts = kind.split("+")
         a, b = (_side_by_side([src[p] for p in parts], [tgt[p] for p in parts]) if len(parts) > 1
                 else (src[kind], tgt[kind]))
-        main = match_inputs(a, b, config)
-        # the fmap fit is repeated per size (~0.1 s at 2000 vertices); the remesh and features are shared
-        ensemble = [main if size == config.zoomout else match_inputs(a, b, config.model_copy(update={"zoomout": size}))
-                    for size in options.zoomout_sizes]
-        out[kind] = CandidateMap(main, ensemble)
+        # one fit and one ZoomOut run give the map at every size (the remesh and features are shared)
+        at = match_inputs_at_sizes(a, b, config, list(dict.fromkeys([config.zoomout, *options.zoomout_sizes])))
+        out[kind] = CandidateMap(at[config.zoomout], [at[size] for size in options.zoomout_sizes])
     return out
 
 
@@ -91,11 +94,17 @@ def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple
     return join(sources), join(targets)
 
 
+def _config(options) -> MatchConfig:
+    return MatchConfig(features=options.features, vertices=options.vertices, fast_remesh=options.remesh == "fast")
+
+
 def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:
     """The mesh remeshed and its basis computed once, with each candidate feature set on top."""
     if key not in cache:
-        first = prepare_input(mesh, MatchConfig(features=options.features, vertices=options.vertices))
-        parts = dict.fromkeys(p for kind in _kinds(options) for p in kind.split("+"))
-        cache[key] = {options.features: first,
-                      **{k: with_features(first, mesh, k) for k in parts if k != options.features}}
-    return cache[key]
+        cache[key] = {options.features: prepare_input(mesh, _config(options))}
+    entry = cache[key]
+    first = next(iter(entry.values()))
+    for part in dict.fromkeys(p for kind in _kinds(options) for p in kind.split("+")):
+        if part not in entry:  # another pair of this mesh may have asked for other feature sets
+            entry[part] = with_features(first, mesh, part)
+    return entry

@@ -11,12 +11,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from demo2robot.features.config import FeatureConfig
-from demo2robot.features.extract import FeaturesUsed, resolve_features
+from demo2robot.features.extract import FeaturesUsed, auto_for_appearance, resolve_features
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.prepare import PreparedMesh, prepare_mesh
 from demo2robot.geometry.spectral import SpectralBasis, spectral_basis
 from demo2robot.matching.fmap import FmapConfig, FmapResult, entropy_samples_of, fit_functional_map
-from demo2robot.matching.pointwise import P2PMethod, extract_p2p, pi_argmax, spectral_nn_reverse, zoomout
+from demo2robot.matching.pointwise import P2PMethod, extract_p2p, pi_argmax, spectral_nn_reverse, zoomout_sizes
 
 STAGES = ("remesh", "operators", "descriptors", "render", "backbone", "lift", "refine", "fmap", "p2p")
 
@@ -25,6 +25,9 @@ class MatchConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     vertices: int | None = Field(2000, ge=50, description="remeshing target; None keeps the cleaned input")
+    # False: the paper's search. True is 3.3x faster on the bundled tasks' pairs but moved 2 of 40
+    # keypoints to a wrong part (benchmarks/RESULTS.md, bench_task_match.py and bench_keypoint_gate.py)
+    fast_remesh: bool = Field(False, description="unchecked remeshing, secant edge-length search (remesh.py)")
     features: FeatureConfig = FeatureConfig()
     basis_size: int = Field(100, ge=10, description="eigenpairs computed (descriptors use them all)")
     laplacian: Literal["auto", "cotangent", "robust"] = "auto"
@@ -89,7 +92,7 @@ def prepare_input(mesh: Mesh, config: MatchConfig, timings: dict[str, float] | N
         return _timed(timings, stage, report)
 
     with timed("remesh"):
-        prepared = prepare_mesh(mesh, config.vertices)
+        prepared = prepare_mesh(mesh, config.vertices, fast_remesh=config.fast_remesh)
     with timed("operators"):
         k = max(config.basis_size, config.fmap.k, config.zoomout or 0)
         basis = spectral_basis(prepared.mesh.vertices, prepared.mesh.faces, k, config.laplacian)
@@ -124,10 +127,15 @@ def match_meshes(
 ) -> MatchResult:
     """Dense correspondence between two input meshes, returned on their own vertices."""
     config = config or MatchConfig()
+    features, warning = auto_for_appearance(config.features, [source, target])
+    config = config.model_copy(update={"features": features})
     timings: dict[str, float] = {}
     src = prepare_input(source, config, timings, report)
     tgt = prepare_input(target, config, timings, report)
-    return match_inputs(src, tgt, config, timings, report)
+    result = match_inputs(src, tgt, config, timings, report)
+    if warning:
+        result.features = result.features.model_copy(update={"warnings": [*result.features.warnings, warning]})
+    return result
 
 
 def match_inputs(
@@ -138,20 +146,35 @@ def match_inputs(
     report: Callable[[str], None] | None = None,
 ) -> MatchResult:
     """Functional map, point maps and lifting for two prepared meshes."""
+    return match_inputs_at_sizes(src, tgt, config, [config.zoomout], timings, report)[config.zoomout]
+
+
+def match_inputs_at_sizes(
+    src: MatchInput,
+    tgt: MatchInput,
+    config: MatchConfig,
+    sizes,
+    timings: dict[str, float] | None = None,
+    report: Callable[[str], None] | None = None,
+) -> dict[int | None, MatchResult]:
+    """`match_inputs` at several ZoomOut sizes (None: no ZoomOut): one fit, one ZoomOut run to the
+    largest size; each result is the one `match_inputs` gives with `zoomout` set to its size."""
     timings = {} if timings is None else timings
     with _timed(timings, "fmap", report):
         result = fit_functional_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,
                                     _samples_for(src, config), _samples_for(tgt, config))
+    out = {}
     with _timed(timings, "p2p", report):
-        C = result.C
-        if config.zoomout:
-            C = zoomout(C, src.basis, tgt.basis, config.zoomout)
-        t2s, s2t = point_maps(C, src.basis, tgt.basis, config.p2p)
-        target_to_source = lift_map(t2s, src.prepared, tgt.prepared)
-        source_to_target = lift_map(s2t, tgt.prepared, src.prepared)
+        zoomed = [s for s in sizes if s]
+        maps = zoomout_sizes(result.C, src.basis, tgt.basis, zoomed) if zoomed else {}
+        for size in sizes:
+            C = maps[size] if size else result.C
+            t2s, s2t = point_maps(C, src.basis, tgt.basis, config.p2p)
+            out[size] = (C, t2s, s2t, lift_map(t2s, src.prepared, tgt.prepared), lift_map(s2t, tgt.prepared, src.prepared))
     timings["total"] = sum(timings.get(s, 0.0) for s in STAGES)
-    return MatchResult(target_to_source, source_to_target, t2s, s2t, C, result, src.prepared, tgt.prepared,
-                       src.used, timings)
+    return {size: MatchResult(target_to_source, source_to_target, t2s, s2t, C, result, src.prepared, tgt.prepared,
+                              src.used, dict(timings))
+            for size, (C, t2s, s2t, target_to_source, source_to_target) in out.items()}
 
 
 def _samples_for(item: MatchInput, config: MatchConfig) -> np.ndarray:

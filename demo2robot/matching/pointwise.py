@@ -100,10 +100,25 @@ def fmap_from_p2p(p2p: np.ndarray, source: SpectralBasis, target: SpectralBasis,
 def zoomout(C: np.ndarray, source: SpectralBasis, target: SpectralBasis, k_final: int, step: int = 1) -> np.ndarray:
     """Grow the map's size one spectral band at a time, alternating p2p and fmap (ZoomOut)."""
     k_final = min(k_final, source.k, target.k)
-    kN, kM = C.shape
-    k = min(kN, kM)
+    k = min(C.shape)
     while k < k_final:
         p2p = spectral_nn(C, source, target)
         k = min(k + step, k_final)
         C = fmap_from_p2p(p2p, source, target, k, k)
     return C
+
+
+def zoomout_sizes(C: np.ndarray, source: SpectralBasis, target: SpectralBasis, sizes) -> dict[int, np.ndarray]:
+    """`zoomout(C, ..., size)` for each of `sizes`, from one run to the largest: a run one band at a
+    time passes through the map of every smaller size on its way, so those cost nothing extra."""
+    want = {size: min(size, source.k, target.k) for size in sizes}
+    k = min(C.shape)
+    at = {}
+    while True:
+        for size, k_size in want.items():
+            if k_size <= k and size not in at:
+                at[size] = C  # a size at or below the fitted map's keeps it, as zoomout does
+        if k >= max(want.values()):
+            return at
+        C = fmap_from_p2p(spectral_nn(C, source, target), source, target, k + 1, k + 1)
+        k += 1
