@@ -256,7 +256,7 @@ def color_transfer(
                         geometric_weight)
     t0 = time.perf_counter()
     src_mesh, tgt_mesh = _load(source), _load(target)
-    if src_mesh.vertex_colors is None and src_mesh.texture is None:
+    if not src_mesh.has_appearance:
         raise InputError(source, "has no texture or vertex colours to transfer")
     load_time = time.perf_counter() - t0
     with stage_progress(not as_json, 8) as report:

@@ -196,10 +196,12 @@ def run_dataset(suite: str, dataset: DenseCorr3D, methods: dict[str, BenchMethod
             colour[inst.id] = load_mesh(inst.color_mesh_path) if inst.color_mesh_path.exists() else None
         return colour[inst.id]
 
-    # what gets rendered: color_mesh, else simple_mesh itself (matcher.prepare_input)
-    shown = ([i.simple_mesh if appearance(i) is None else appearance(i) for cat in by_cat.values() for i in cat]
-             if config.features.kind == "auto" else [])
-    prepared = _Prepared(config.model_copy(update={"vertices": None}), shown)  # simple_mesh is already the remesh
+    def shown(inst: Instance) -> Mesh:  # what gets rendered: color_mesh, else simple_mesh (matcher.prepare_input)
+        mesh = appearance(inst)
+        return inst.simple_mesh if mesh is None else mesh
+    instances = [i for cat in by_cat.values() for i in cat]
+    prepared = _Prepared(config.model_copy(update={"vertices": None}),  # simple_mesh is already the remesh
+                         [shown(i) for i in instances] if config.features.kind == "auto" else [])
 
     def ref(inst: Instance) -> MeshRef:
         return inst.id, lambda: (inst.simple_mesh, appearance(inst))

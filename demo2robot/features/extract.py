@@ -87,7 +87,7 @@ class Extractor:
 
 
 def render(mesh: Mesh, config: RenderConfig, directions: np.ndarray | None = None) -> list[View]:
-    if not has_appearance(mesh):
+    if not mesh.has_appearance:
         log.warning("%s has no texture or vertex colours: features come from shading only", mesh.name or "a mesh")
     dirs = view_directions(config.views) if directions is None else directions
     return render_views(mesh, cameras_for(mesh.vertices, dirs, config.resolution, config.distance))
@@ -104,10 +104,6 @@ def fmap_scaled(features: np.ndarray, mass: np.ndarray) -> np.ndarray:
     return f * np.sqrt(FMAP_CHANNEL_BUDGET / f.shape[1])
 
 
-def has_appearance(mesh: Mesh | None) -> bool:
-    return mesh is not None and (mesh.vertex_colors is not None or mesh.texture is not None)
-
-
 def auto_for_appearance(config: FeatureConfig, meshes) -> tuple[FeatureConfig, str | None]:
     """(config, warning): `auto` becomes HKS/WKS when a mesh to match has no texture or vertex colours.
 
@@ -116,7 +112,7 @@ def auto_for_appearance(config: FeatureConfig, meshes) -> tuple[FeatureConfig, s
     in the same solver at 1.48x. Any other kind the user names is kept as asked."""
     if config.kind != "auto":
         return config, None
-    bare = [m.name or "a mesh" for m in meshes if not has_appearance(m)]
+    bare = [m.name or "a mesh" for m in meshes if not m.has_appearance]
     if not bare:
         return config, None
     warning = (f"{', '.join(bare[:3])}{' and others' if len(bare) > 3 else ''}: no texture or vertex colours, "

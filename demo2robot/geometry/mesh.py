@@ -40,6 +40,11 @@ class Mesh:
     def n_faces(self) -> int:
         return int(self.faces.shape[0])
 
+    @property
+    def has_appearance(self) -> bool:
+        """A texture or vertex colours: something a rendering backbone sees besides shading."""
+        return self.vertex_colors is not None or self.texture is not None
+
     def face_areas(self) -> np.ndarray:
         return face_areas(self.vertices, self.faces)
 

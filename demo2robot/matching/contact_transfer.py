@@ -40,8 +40,9 @@ def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Me
     sets side by side, each scaled to unit mean squared norm over both meshes). `cache` keeps each
     mesh's remesh, basis and features across pairs and calls; `options` is a recipe's MatchOptions.
     `auto` features on a pair with an untextured mesh (a user's scanned mesh file) are HKS/WKS."""
-    if options.features == "auto" and auto_for_appearance(FeatureConfig(), [source, target])[1]:
-        options = options.model_copy(update={"features": "geometric"})
+    if options.features == "auto":
+        features, _ = auto_for_appearance(FeatureConfig(), [source, target])  # it logs the switch
+        options = options.model_copy(update={"features": features.kind})
     src, tgt = _prepared(cache, source_key, source, options), _prepared(cache, target_key, target, options)
     config = _config(options)
     out = {}
