@@ -20,7 +20,7 @@ steps:
     action: poke
     contact: 1
     approach: [0, 0, -1]
-    tool_length: 0.05                     # the pen's tip beyond the fingers
+    tool: held                            # the pen the arm holds: its far end, turned to point down
     pregrasp: 0.05
     gripper_after: keep
     retreat: 0.05
@@ -29,7 +29,7 @@ steps:
     action: poke
     contact: 2
     approach: [0, 0, -1]
-    tool_length: 0.05
+    tool: held
     pregrasp: 0.05
     gripper_after: keep
     retreat: 0.05

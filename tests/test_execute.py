@@ -122,8 +122,8 @@ def test_all_recipes_keypoints_at_the_goal(tmp_path_factory):
     assert sum(hits) >= 9, hits
 
 
-def _recipe(tmp_path: Path, edit) -> Path:
-    data = yaml.safe_load((ROOT / "recipes" / "place_shoes.yaml").read_text())
+def _recipe(tmp_path: Path, edit, task: str = "place_shoes") -> Path:
+    data = yaml.safe_load((ROOT / "recipes" / f"{task}.yaml").read_text())
     for key in ("demo", "target", "calibration"):
         data[key] = str((ROOT / "recipes" / data[key]).resolve())
     edit(data)
@@ -154,10 +154,11 @@ def test_bad_recipes_fail_cleanly(tmp_path):
 
 
 def test_unreachable_waypoint_refuses_the_plan(tmp_path):
-    far = _recipe(tmp_path, lambda d: d["steps"][0].update(moves=[{"offset": [0.0, 1.5, 0.3]}]))
+    # peel_banana: its demo, scan and matching are in the stage cache from test_dry_run (100 s otherwise)
+    far = _recipe(tmp_path, lambda d: d["steps"][0].update(moves=[{"offset": [0.0, 1.5, 0.3]}]), "peel_banana")
     log = tmp_path / "run.mcap"
     proc = run_cli("execute", far, "--dry-run", "--log", log)
-    assert_one_line_error(proc, "plan refused", "pick_heel")
+    assert_one_line_error(proc, "plan refused", "step 'hold_base'")
     assert not log.exists()
 
 
@@ -189,6 +190,54 @@ def test_a_poke_tries_other_rolls_about_the_tool_axis(monkeypatch):
     np.testing.assert_allclose(first[:3, 2], second[:3, 2])  # same approach axis
     np.testing.assert_allclose(first[:3, 3], second[:3, 3])  # same tip position
     assert abs(first[:3, 0] @ second[:3, 0]) < 0.5  # turned about it
+
+
+def test_a_held_tool_pokes_with_its_far_end_turned_along_the_approach():
+    """tool: held: a pen taken from the table lies across the fingers, so its tip is beside them: the
+    tip is the held object's point farthest from the TCP, and the poke turns it to point along the
+    approach (before, tool_length put it below the TCP and physics left it 2.4 cm short)."""
+    import pydantic
+
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.geometry.rigid import make_T, transform
+    from demo2robot.recipes.executor import held_tool_tip, tool_pose
+    from demo2robot.recipes.schema import Step
+    from demo2robot.robot.obstacles import Carried
+    # a pen 12 cm long lying along the TCP's y axis (across the closing axis x), held 2 cm from its back
+    pen = Mesh(np.array([[0.0, y, z] for y in np.linspace(-0.02, 0.10, 13) for z in (-0.004, 0.004)]),
+               np.zeros((0, 3), np.int64))
+    T_world_tcp = make_T(np.diag([1.0, -1.0, -1.0]), np.array([0.3, 0.1, 0.2]))  # pointing down, as grasped
+    world_pen = Mesh(transform(T_world_tcp, pen.vertices), pen.faces)
+    held = Carried(None, 0, np.linalg.inv(T_world_tcp))  # the pen has not moved since the scan
+    tip = held_tool_tip(held, world_pen)
+    np.testing.assert_allclose(np.abs(tip), [0.0, 0.10, 0.004], atol=1e-12)
+    keypoint, approach = np.array([0.45, -0.05, 0.06]), np.array([0.0, 0.0, -1.0])
+    poses = [tool_pose(keypoint, approach, tip, deg) for deg in (0.0, 90.0)]
+    for T in poses:
+        np.testing.assert_allclose(transform(T, tip[None])[0], keypoint, atol=1e-12)  # the tip on the part
+        np.testing.assert_allclose(T[:3, :3] @ tip / np.linalg.norm(tip), approach, atol=1e-12)  # pointing in
+        np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
+    assert abs(poses[0][:3, 0] @ poses[1][:3, 0]) < 0.5  # the roll turns about the tool's axis (x is across it)
+    with pytest.raises(pydantic.ValidationError, match="tool_length is for tool: length"):
+        Step(name="poke", arm="ur5", action="poke", contact=1, tool="held", tool_length=0.05)
+    with pytest.raises(pydantic.ValidationError, match="tool: held is for action: poke"):
+        Step(name="grasp", arm="ur5", contact=0, tool="held")
+
+
+def test_auto_never_targets_what_the_steps_own_arm_holds():
+    """The pen task's target has two pens: a poke whose size match is the pen in the fingers takes the
+    other (a bench trial poked the held pen with itself)."""
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.perception.scan import Scan
+    from demo2robot.recipes.executor import choose_target
+
+    def rod(length):
+        return Mesh(np.array([[0.0, 0.0, 0.0], [length, 0.0, 0.0], [0.0, 0.01, 0.0]]), np.array([[0, 1, 2]]))
+    scan = Scan("t", "world", [rod(0.14), rod(0.15), rod(0.30)], [np.eye(4)], np.zeros(3))
+    assert choose_target(scan, rod(0.14), "auto") == 0
+    assert choose_target(scan, rod(0.14), "auto", held=0) == 1
+    assert choose_target(scan, rod(0.14), 0, held=0) == 0  # an index the recipe names is kept
+    assert choose_target(Scan("t", "world", [rod(0.14)], [np.eye(4)], np.zeros(3)), rod(0.14), "auto", held=0) == 0
 
 
 def test_a_collision_on_the_way_tries_detours_then_other_ik_branches(monkeypatch):
@@ -388,6 +437,11 @@ def test_a_recipe_can_name_a_processed_demo_folder_and_a_scanned_mesh(tmp_path_f
         # packages a fresh set-up took on 2026-12-17; the semantic check below is the strict one
         assert np.linalg.norm(np.subtract(a["position"], b["position"])) < 0.03, (a, b)
     assert semantic_hits("peel_banana", summary) == semantic_hits("peel_banana", reference)
+    # the demo's warnings travel with its folder into the run: stderr and the summary
+    assert demo.report.warnings, "the simulated demo has at least the landmark fallback's warning"
+    assert summary["warnings"] == [f"demo: {w}" for w in demo.report.warnings]
+    assert reference["warnings"][:len(demo.report.warnings)] == summary["warnings"]
+    assert f"WARNING: demo: {demo.report.warnings[0]}" in proc.stderr
     save_mesh(scan.target, tmp / "bare.ply")  # no frame in its header
     data["target"] = str(tmp / "bare.ply")
     recipe.write_text(yaml.safe_dump(data))

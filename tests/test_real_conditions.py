@@ -74,6 +74,19 @@ def test_a_print_is_not_a_hand_with_a_fixed_camera(tmp_path):
     assert _judge(rec, gt, demo, error) == "good"
 
 
+def test_a_contact_beside_a_skin_coloured_print_is_said_to_be_uncertain(tmp_path):
+    """Where the object itself is skin-coloured the hand's outline against it is a guess. Seed 3 of the
+    fixed-camera print (the test split's one confident miss, 31 mm off with only the fallback warning)
+    now says so; a banana without a print does not."""
+    rec, gt, demo, error = _demo(tmp_path, "skin_print", seed=3, fixed_camera=True)
+    assert demo is not None, error
+    assert any("skin-coloured part of the object" in w for w in demo.report.warnings), demo.report.warnings
+    assert _judge(rec, gt, demo, error) != "wrong"
+    _, _, plain, error = _demo(tmp_path, "fixed_camera")
+    assert plain is not None, error
+    assert not any("skin-coloured part" in w for w in plain.report.warnings), plain.report.warnings
+
+
 def test_strict_turns_warnings_into_exit_3_and_contacts_json_carries_them(tmp_path):
     path = tmp_path / "fixed.mcap"
     record_condition(path, "fixed_camera", scene="banana", hand_mask=False)

@@ -149,7 +149,8 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
     contacts = [Contact(c.index, order[c.object], c.position, c.vertex, c.frame, c.frames, c.confidence) for c in contacts]
     templates = [objects[i] for i in used]
     report = scene_report(analysis, frame_name, verdicts)
-    report.warnings.extend(dropped + plausibility_warnings(templates, contacts, analysis, ccfg))
+    report.warnings.extend(dropped + plausibility_warnings(templates, contacts, analysis, ccfg)
+                           + skin_coloured_warnings(contacts, rec, analysis, poses[0]))
     return Demo(str(rec.path), frame_name, templates, contacts, poses, rec.frames[0].color.copy(),
                 hand_frames, n_fuse, analysis.hands.backend, report)
 
@@ -200,6 +201,40 @@ def plausibility_warnings(templates: list[Mesh], contacts: list[Contact], analys
         if first_hand is not None and c.frame <= first_hand:
             out.append(f"contact {c.index} starts in frame {c.frame}, where the hand first appears: "
                        "it was never seen reaching the object (is something on the object taken for skin?)")
+    return out
+
+
+SKIN_NEAR_CONTACT = 0.02  # m: a finger's reach around the contact, where the hand's outline decides it
+# of the object's surface there, before the hand came; chosen on the validation presets (seeds 0-1):
+# 0.41 and 0.98 on the skin-coloured print's runs, at most 0.08 on every other run
+MAX_SKIN_FRACTION = 0.2
+
+
+def skin_fraction_near(point: np.ndarray, rec: Recording, analysis: SceneAnalysis, T_out_cam0: np.ndarray,
+                       radius: float = SKIN_NEAR_CONTACT) -> float:
+    """How much of the object surface within `radius` of `point` (output frame, first frame's object
+    poses) the hand detector calls skin in the first frame, before the hand came. Where the object is
+    skin-coloured the hand's outline against it is a guess, and so is a contact placed beside it."""
+    f, a = rec.frames[0], analysis[0]
+    pts, idx = backproject(f.depth, rec.intrinsics, a.objects)
+    if not len(pts):
+        return 0.0
+    near = np.linalg.norm(transform(T_out_cam0, pts) - point, axis=1) < radius
+    if near.sum() < 10:
+        return 0.0
+    skin = analysis.hands.skin(f.color).reshape(-1)[idx]
+    return float(skin[near].mean())
+
+
+def skin_coloured_warnings(contacts: list[Contact], rec: Recording, analysis: SceneAnalysis,
+                           T_out_cam0: np.ndarray) -> list[str]:
+    out = []
+    for c in contacts:
+        frac = skin_fraction_near(c.position, rec, analysis, T_out_cam0)
+        if frac > MAX_SKIN_FRACTION:
+            out.append(f"contact {c.index} is on a skin-coloured part of the object ({frac:.0%} of its surface "
+                       f"within {SKIN_NEAR_CONTACT * 100:.0f} cm, a print?): the hand's outline there, and so the "
+                       "contact, is uncertain")
     return out
 
 

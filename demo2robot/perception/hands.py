@@ -44,6 +44,11 @@ class HandsReport:
     landmark_frames: int
     colour_model: dict | None
     warnings: list[str] = field(default_factory=list)
+    classifier: SkinColourModel | None = field(default=None, repr=False)  # the learned model, when there is one
+
+    def skin(self, color: np.ndarray) -> np.ndarray:
+        """The pixels this recording's hand detector would call skin by colour alone."""
+        return self.classifier.classify(color) if self.classifier is not None else skin_box(color)
 
 
 def landmark_mask(hands: list[HandLandmarks], shape: tuple[int, int]) -> tuple[np.ndarray, float]:
@@ -207,7 +212,8 @@ def detect_hands(colors: list[np.ndarray], depths: list[np.ndarray], above: list
         warnings.append(f"in {border_frames} frames no skin was recognised: the hand was taken as the far end "
                         "of what came in from the image border (a fixed camera's fallback; it cannot tell a "
                         "hand from an object the hand carries)")
-    return out, HandsReport(backend_name, sum(1 for h in found if h), colour.describe() if colour else None, warnings)
+    return out, HandsReport(backend_name, sum(1 for h in found if h), colour.describe() if colour else None, warnings,
+                                 colour)
 
 
 def _near(mask: np.ndarray, width: float) -> np.ndarray:

@@ -70,17 +70,19 @@ def read_demo(folder: Path) -> Demo:
     from demo2robot.errors import InputError
     from demo2robot.io.meshes import load_mesh
     from demo2robot.perception.demo import Contact
+    from demo2robot.perception.report import PerceptionReport
     folder = Path(folder)
     try:
         summary = json.loads((folder / "contacts.json").read_text())
         templates = [load_mesh(folder / t["mesh"]) for t in summary["templates"]]
         contacts = [Contact(c["id"], c["template"], np.array(c["position"], float), c["vertex"], c["frame_index"],
                             tuple(c["frames"]), c["confidence"]) for c in summary["contacts"]]
+        report = PerceptionReport.from_json(summary["perception"]) if "perception" in summary else None
     except (OSError, KeyError, TypeError, ValueError) as exc:
         raise InputError(folder, f"is not a processed demo folder (contacts.json and its templates): {exc}") from None
     return Demo(summary.get("recording", str(folder)), summary["frame"], templates, contacts, [np.eye(4)],
                 np.zeros((1, 1, 3), np.uint8), summary.get("frames_with_hand", 0), summary.get("fused_frames", 0),
-                summary.get("hands", ""))
+                summary.get("hands", ""), report)
 
 
 def read_scanned_mesh(path: Path) -> Scan:

@@ -30,6 +30,15 @@ class PerceptionReport:
                              "kept": v.kept, "reason": v.reason} for v in self.objects],
                 "warnings": self.warnings}
 
+    @staticmethod
+    def from_json(d: dict) -> "PerceptionReport":
+        """Back from contacts.json (a processed demo folder keeps its warnings)."""
+        objects = [RegionVerdict(o["size_cm"] / 100, o["height_cm"] / 100, 0, o["kept"], o["reason"])
+                   for o in d.get("objects", [])]
+        return PerceptionReport(d["camera"], d["hands"], d["landmark_frames"], d.get("skin_model"),
+                                d["table_tolerance_mm"] / 1000, d["table_departure_mm"] / 1000, objects,
+                                list(d.get("warnings", [])))
+
 
 def scene_report(analysis: SceneAnalysis, frame_name: str, verdicts: list[RegionVerdict]) -> PerceptionReport:
     if frame_name != "camera_0":

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 
 from demo2robot.geometry.mesh import Mesh
-from demo2robot.geometry.rigid import make_T
+from demo2robot.geometry.rigid import make_T, transform
 from demo2robot.grasping.antipodal import Grasp, GraspConfig, sample_grasps
 from demo2robot.io.formats import open_recording  # any input format: bags and frame folders too
 from demo2robot.matching.contact_transfer import CandidateMap, KeypointTransfer, candidate_maps, transfer_contact
@@ -75,14 +75,29 @@ class Plan:
     def duration(self) -> float:
         return max(s.start + s.trajectory.duration for s in self.steps)
 
+    @property
+    def perception_warnings(self) -> list[str]:
+        """What `demo` and `scan` warned about, carried to the run: a plan is only as sure as they were."""
+        return perception_warnings(self.demo, self.scan)
 
-def choose_target(scan: Scan, template: Mesh, index) -> int:
+
+def perception_warnings(demo: Demo | None, scan: Scan | None = None) -> list[str]:
+    out = [f"demo: {w}" for w in (demo.report.warnings if demo is not None and demo.report else [])]
+    return out + [f"scan: {w}" for w in (scan.report.warnings if scan is not None and scan.report else [])]
+
+
+def choose_target(scan: Scan, template: Mesh, index, held: int | None = None) -> int:
+    """The recipe's index, or (auto) the scanned object closest in size to the template; `held`, the
+    object the step's own arm holds, is never its target (a held pen does not poke itself)."""
     if index != "auto":
         if index >= len(scan.objects):
             raise PlanRejected(f"target_object {index}: the scan found only {len(scan.objects)} objects")
         return int(index)
     size = np.ptp(template.vertices, axis=0).max()
-    return int(np.argmin([abs(np.ptp(o.vertices, axis=0).max() - size) for o in scan.objects]))
+    misfit = [abs(np.ptp(o.vertices, axis=0).max() - size) for o in scan.objects]
+    if held is not None and len(scan.objects) > 1:
+        misfit[held] = np.inf
+    return int(np.argmin(misfit))
 
 
 def _pose_from_approach(point: np.ndarray, approach: np.ndarray) -> np.ndarray:
@@ -91,6 +106,28 @@ def _pose_from_approach(point: np.ndarray, approach: np.ndarray) -> np.ndarray:
     x = np.cross(ref, z)
     x /= np.linalg.norm(x)
     return make_T(np.column_stack([x, np.cross(z, x), z]), point)
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    return v / np.linalg.norm(v)
+
+
+def held_tool_tip(carried: Carried, mesh: Mesh) -> np.ndarray:
+    """The tip of a held tool in the TCP frame: its point farthest from the TCP (what sticks out of the
+    fingers). `mesh`: the held object as scanned; `carried` says where it sits in the TCP frame."""
+    pts = transform(carried.T_tcp_object, mesh.vertices)
+    return pts[int(np.argmax(np.linalg.norm(pts, axis=1)))]
+
+
+def tool_pose(keypoint: np.ndarray, approach: np.ndarray, tip: np.ndarray, roll_deg: float) -> np.ndarray:
+    """The TCP pose that puts the tool's `tip` (TCP frame) at `keypoint`, the tool's axis (TCP to tip)
+    pointing along `approach`, turned `roll_deg` about it."""
+    from scipy.spatial.transform import Rotation
+    a = _unit(approach)
+    R0 = Rotation.align_vectors([a], [_unit(tip)])[0]
+    R = (Rotation.from_rotvec(np.radians(roll_deg) * a) * R0).as_matrix()
+    return make_T(R, keypoint - R @ tip)
 
 
 def _rolled(T: np.ndarray, deg: float) -> np.ndarray:
@@ -135,12 +172,14 @@ def scan_stage(recipe: Recipe, cal: Calibration, config: PerceptionConfig) -> Sc
     return scan_in_world(scan, cal, first_arm_pose)
 
 
-def matched_step(recipe: Recipe, demo: Demo, scan: Scan, step: Step, maps: dict, prepared: dict, say=None):
+def matched_step(recipe: Recipe, demo: Demo, scan: Scan, step: Step, maps: dict, prepared: dict, say=None,
+                 held: int | None = None):
     """(contact, template, target index, target mesh, candidate maps) of a step; `maps` keeps each
-    template-target pair's maps across steps, `prepared` each mesh's remesh, basis and features."""
+    template-target pair's maps across steps, `prepared` each mesh's remesh, basis and features;
+    `held`: the object the step's arm holds when it starts."""
     contact = demo.contacts[step.contact]
     template = demo.templates[contact.object]
-    t_index = choose_target(scan, template, step.target_object)
+    t_index = choose_target(scan, template, step.target_object, held)
     target = scan.objects[t_index]
     key = (contact.object, t_index)
     if key not in maps:
@@ -170,6 +209,8 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
     check_contacts(recipe, demo)  # a wrong index fails now, not after the scan and matching
     say("scanning the target")
     scan = scan_stage(recipe, cal, config)
+    for w in perception_warnings(demo, scan):
+        log.warning("%s", w)
     arms = {name: arm_setup(name, cal) for name in sorted({s.arm for s in recipe.steps})}
     workspace = workspace_of(cal)
     state = {name: np.array(a.cal.home) for name, a in arms.items()}
@@ -178,7 +219,9 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
     maps: dict[tuple[int, int], dict[str, CandidateMap]] = {}
     clock, steps, transferred = 0.0, [], []
     for step in recipe.steps:
-        contact, template, t_index, target, step_maps = matched_step(recipe, demo, scan, step, maps, prepared, say)
+        held_index = scene.held[step.arm].index if step.arm in scene.held else None
+        contact, template, t_index, target, step_maps = matched_step(recipe, demo, scan, step, maps, prepared, say,
+                                                                     held_index)
         choice = transfer_contact(step_maps, template, target, contact, recipe.match)
         # the primary map's agreement with itself is 1 by definition: only the alternatives' are news
         others = {k: v for k, v in choice.agreement.items() if k != recipe.match.features}
@@ -202,9 +245,16 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
             check_carried(sp.trajectory, setup, carried(sp), holding)
 
         transferred.append({"step": step.name, "contact": step.contact, "position": keypoint.tolist()})
+        tip = None
+        if step.tool == "held":
+            if step.arm not in scene.held:
+                raise PlanRejected(f"plan refused: step {step.name!r}: tool: held, but arm {step.arm} holds "
+                                   "nothing when the step starts (an earlier step of this arm must close on the tool)")
+            held = scene.held[step.arm]
+            tip = held_tool_tip(held, scan.objects[held.index])
         try:
             sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock, resting,
-                            scene.for_arm(step.arm), carried_check)
+                            scene.for_arm(step.arm), carried_check, tip)
         except PlanRejected as exc:
             # where the keypoints went, so that an evaluation can tell a bad keypoint from a bad plan
             exc.keypoints = transferred
@@ -227,9 +277,10 @@ def _event_sample(sp: StepPlan, kind: str) -> int | None:
 
 def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoint: np.ndarray, cal: Calibration,
                workspace, t_index: int, start: float, resting: list | None = None,
-               obstacles: list | None = None, carried_check=None) -> StepPlan:
+               obstacles: list | None = None, carried_check=None, tool_tip: np.ndarray | None = None) -> StepPlan:
     """The first grasp (best ranked) whose whole motion passes every check; each rejected grasp's
-    reason is kept, and the first one is reported if none passes."""
+    reason is kept, and the first one is reported if none passes. `tool_tip`: a poke's tool tip in the
+    TCP frame (tool: held), else the tip is tool_length along the approach."""
     approach = np.asarray(step.approach if step.approach is not None else [0.0, 0.0, -1.0], float)
     candidates: list[tuple[np.ndarray, Grasp | None]] = []
     if step.action == "grasp":
@@ -250,9 +301,12 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
         candidates = [(T, g) for g in grasps for T in (g.pose, _rolled(g.pose, 180.0))]
     else:  # poke: the held tool's tip at the keypoint, coming along the approach
         a = approach / np.linalg.norm(approach)
-        T = _pose_from_approach(keypoint - a * step.tool_length, a)
         # the roll about the tool axis is free: another roll may keep the approach on one IK branch
-        candidates = [(_rolled(T, deg), None) for deg in POKE_ROLLS_DEG]
+        if tool_tip is None:
+            T = _pose_from_approach(keypoint - a * step.tool_length, a)
+            candidates = [(_rolled(T, deg), None) for deg in POKE_ROLLS_DEG]
+        else:
+            candidates = [(tool_pose(keypoint, a, tool_tip, deg), None) for deg in POKE_ROLLS_DEG]
     reasons = []
     for T_goal, grasp in candidates:
         # a joint move that sweeps through a collision gets a detour, then another IK branch at the pre-grasp
@@ -291,7 +345,9 @@ def failure_summary(reasons: list[str]) -> str:
 
 def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, grasp: Grasp | None,
             keypoint: np.ndarray, t_index: int, start: float, via: str | None = None, branch: int = 0) -> StepPlan:
-    z = T_goal[:3, 2]
+    # in and out along the grasp's approach; a poke along the step's (a held tool may point elsewhere
+    # than the TCP's z)
+    z = T_goal[:3, 2] if step.action != "poke" or step.approach is None else _unit(step.approach)
     T_pre = T_goal.copy()
     T_pre[:3, 3] -= step.pregrasp * z
     width_open = setup.cal.gripper.max_opening

@@ -268,4 +268,5 @@ def summary(plan: Plan, reports: dict[str, ArmReport], log_path: Path | None) ->
                     "width": None if sp.grasp is None else round(sp.grasp.width, 4),
                     "quality": None if sp.grasp is None else round(sp.grasp.quality, 5)} for sp in plan.steps],
         "log": str(log_path) if log_path else None,
+        "warnings": plan.perception_warnings,
     }

@@ -34,7 +34,20 @@ class Step(BaseModel):
     moves: list[Move] = Field(default_factory=list, description="after the grasp, in order")
     release: bool = False  # open the gripper after the moves
     retreat: float = Field(0.0, ge=0.0, description="m back along the approach at the end")
-    tool_length: float = Field(0.0, ge=0.0, description="poke: m from the TCP to the held tool's tip")
+    tool_length: float = Field(0.0, ge=0.0, description="poke with tool: length: m from the TCP to the tool's tip")
+    # "length": the tip lies tool_length beyond the TCP along the approach (a tool held straight out of
+    # the fingers, or on the flange); "held": the object this arm closed on is the tool and its tip
+    # the point farthest from the TCP (a pen taken from the table lies across the fingers: its tip is
+    # beside them, not below), turned so that it points along the approach
+    tool: Literal["length", "held"] = Field("length", description="poke: where the tool's tip is (length | held)")
+
+    @model_validator(mode="after")
+    def _tool_model(self):
+        if self.tool == "held" and self.tool_length:
+            raise ValueError("tool_length is for tool: length; with tool: held the held object gives the tip")
+        if self.tool == "held" and self.action != "poke":
+            raise ValueError("tool: held is for action: poke")
+        return self
 
 
 class MatchOptions(BaseModel):
