@@ -10,7 +10,8 @@ primary on this fraction of the shape) and checked against the ground-truth sema
 Validation scenes are bench seeds 100+ (`--seed 100`), the scored ones the task bench's own
 seeds (0: the figures in RESULTS): choose on the first, score the second once. `--remesh fast,paper`
 matches every trial with each remeshing search (match.remesh, issue 15 item 10) on the same scene
-and perception, one row per search.
+and perception, one row per search; `--orientation 0,1e-5` likewise with each weight of the
+orientation-preserving term (match.orientation, issue 15 item 6).
 
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only "R,A;1,0.25"  # score
@@ -42,8 +43,10 @@ RATIOS = (1.0, 0.95, 0.9, 0.8, 0.7, 0.0)  # 0: never switch (the primary map alo
 AGREEMENTS = (0.0, 0.1, 0.25, 0.5)
 
 
-def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates, remeshes=("fast",)) -> list[dict]:
-    """One row per recipe step of the trial and remeshing search: hit (right object and group) under each gate."""
+def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates, remeshes=("fast",),
+               orientations=(0.0,)) -> list[dict]:
+    """One row per recipe step of the trial, remeshing search and orientation weight: hit (right object
+    and group) under each gate."""
     recipe = load_recipe(ROOT / "recipes" / f"{task}.yaml")
     cal = load_calibration(recipe.path(recipe.calibration))
     target = workdir / f"{task}_{trial}_target.mcap"
@@ -52,9 +55,9 @@ def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates, remeshes=
     config = PerceptionConfig()
     demo, scan = demo_stage(recipe, config), scan_stage(recipe, cal, config)
     rows = []
-    for remesh in remeshes:
-        rows += _step_hits(recipe.model_copy(update={"match": recipe.match.model_copy(update={"remesh": remesh})}),
-                           task, trial, demo, scan, target, gates)
+    for remesh, orientation in itertools.product(remeshes, orientations):
+        match = recipe.match.model_copy(update={"remesh": remesh, "orientation": orientation})
+        rows += _step_hits(recipe.model_copy(update={"match": match}), task, trial, demo, scan, target, gates)
     target.unlink(missing_ok=True)
     return rows
 
@@ -65,7 +68,8 @@ def _step_hits(recipe, task: str, trial: int, demo, scan, target: Path, gates) -
         if step.contact >= len(TASKS[task].steps):
             continue  # a contact the task's ground truth does not name
         contact, template, _, mesh, candidates = matched_step(recipe, demo, scan, step, maps, prepared)
-        row = {"task": task, "trial": trial, "step": step.name, "remesh": recipe.match.remesh, "hits": {}}
+        row = {"task": task, "trial": trial, "step": step.name, "remesh": recipe.match.remesh,
+               "orientation": recipe.match.orientation, "hits": {}}
         for ratio, agreement in gates:
             options = recipe.match.model_copy(update={"switch_ratio": ratio, "min_agreement": agreement})
             choice = transfer_contact(candidates, template, mesh, contact, options)
@@ -98,9 +102,11 @@ def main() -> None:
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--only", default=None, help="R,A[;R,A...]: score only these gates (switch_ratio, min_agreement)")
     ap.add_argument("--remesh", default="fast", help="remeshing searches to match with, comma list (fast, paper)")
+    ap.add_argument("--orientation", default="0", help="orientation-term weights to match with, comma list")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     remeshes = tuple(args.remesh.split(","))
+    orientations = tuple(float(w) for w in args.orientation.split(","))
     gates = ([tuple(float(x) for x in g.split(",")) for g in args.only.split(";")] if args.only
              else list(itertools.product(RATIOS, AGREEMENTS)))
     tasks = args.tasks.split(",")
@@ -110,11 +116,11 @@ def main() -> None:
         for task in tasks:
             for k in range(args.trials):
                 bar.update(job, description=f"{task} trial {k + 1}/{args.trials}")
-                rows += trial_hits(task, k, args.seed, Path(tmp), gates, remeshes)
+                rows += trial_hits(task, k, args.seed, Path(tmp), gates, remeshes, orientations)
                 bar.advance(job)
-    for remesh in remeshes:
-        report([r for r in rows if r["remesh"] == remesh], f"seed {args.seed}, {args.trials} trials x {len(tasks)} "
-               f"tasks, remesh {remesh}", time.perf_counter() - t0)
+    for remesh, w in itertools.product(remeshes, orientations):
+        report([r for r in rows if r["remesh"] == remesh and r["orientation"] == w], f"seed {args.seed}, {args.trials} "
+               f"trials x {len(tasks)} tasks, remesh {remesh}, orientation {w:g}", time.perf_counter() - t0)
     if args.json:
         args.json.write_text(json.dumps({"seed": args.seed, "trials": args.trials, "rows": rows}, indent=1))
 

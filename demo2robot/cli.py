@@ -151,10 +151,13 @@ def match(
                                "for big fused scans; see the README)"),
     p2p: str = typer.Option("nn", metavar="nn|argmax|hungarian", help="point map from the functional map"),
     zoomout: int = typer.Option(50, metavar="K", help="refine the functional map with ZoomOut up to this many eigenfunctions (0 = off)"),
+    orientation: float = typer.Option(0.0, metavar="W", help="weight of the orientation-preserving term (tells left from "
+                                      "right; assumes the same handedness; 0 = off)"),
     picture: Optional[Path] = typer.Option(None, metavar="PNG", help="also write a correspondence picture (.png)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (timings, counts) on stdout, nothing else"),
 ) -> None:
     """Dense correspondence SOURCE -> TARGET, written as MAP.npz on the input meshes' vertices."""
+    from demo2robot.matching.fmap import FmapConfig
     from demo2robot.matching.correspondence import Correspondence
     from demo2robot.matching.matcher import MatchConfig, match_meshes
     from demo2robot.matching.transfer import load_keypoints, transfer_keypoints
@@ -165,13 +168,15 @@ def match(
         raise InputError(None, f"--remesh must be paper or fast (got '{remesh}')")
     if vertices and vertices < 50:
         raise InputError(None, f"--vertices must be 0 or at least 50 (got {vertices})")
+    if orientation < 0:
+        raise InputError(None, f"--orientation must be at least 0 (got {orientation})")
     _check_output(out, ".npz")
     if picture is not None:
         _check_output(picture, ".png")
     fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size,
                         geometric_weight)
     config = MatchConfig(vertices=vertices or None, features=fc, p2p=p2p, zoomout=zoomout or None,
-                         fast_remesh=remesh == "fast")
+                         fast_remesh=remesh == "fast", fmap=FmapConfig(orientation=orientation))
 
     t0 = time.perf_counter()
     src_mesh, tgt_mesh = _load(source), _load(target)
@@ -187,7 +192,8 @@ def match(
     summary = {
         "output": str(out),
         **_match_summary(result, src_mesh, tgt_mesh, load_time),
-        "fmap": {"k": int(result.C.shape[0]), "iterations": result.fmap.iterations, "converged": result.fmap.converged},
+        "fmap": {"k": int(result.C.shape[0]), "iterations": result.fmap.iterations, "converged": result.fmap.converged,
+                 "orientation": orientation, "terms": {k: round(v, 8) for k, v in result.fmap.terms.items()}},
     }
     if source_kp is not None:
         summary["keypoints"] = [k.model_dump() for k in transfer_keypoints(source_kp, result.source_to_target, src_mesh, tgt_mesh)]

@@ -44,6 +44,18 @@ def test_match_contract_json_and_map_file(pair, tmp_path):
     assert len(np.unique(t2s)) > 100  # a real map, not a collapse onto a few vertices
 
 
+def test_match_takes_the_orientation_term(pair, tmp_path):
+    a, b = pair
+    proc = run_cli("match", a, b, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "geometric",
+                   "--orientation", "1e-5", "--json")
+    assert proc.returncode == 0, proc.stderr
+    fmap = json.loads(proc.stdout)["fmap"]
+    assert fmap["orientation"] == 1e-5 and fmap["terms"]["orientation"] > 0
+    bad = run_cli("match", a, b, "--out", tmp_path / "n.npz", "--orientation", "-1")
+    assert bad.returncode == 2 and "--orientation must be at least 0" in bad.stderr
+    assert not (tmp_path / "n.npz").exists()
+
+
 @pytest.mark.parametrize("features", ["hks", "wks"])
 def test_match_feature_choices_and_picture(pair, tmp_path, features):
     a, b = pair

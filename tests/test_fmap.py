@@ -156,3 +156,40 @@ def test_nearest_rows_brute_force_matches_a_kd_tree():
     for d in (3, 30):  # k-d tree below the switch, blocked GEMM above
         P, Q = rng.normal(size=(700, d)), rng.normal(size=(2100, d))
         np.testing.assert_array_equal(nearest_rows(P, Q), cKDTree(P).query(Q)[1])
+
+
+def test_the_orientation_term_tells_a_shape_from_its_mirror_image():
+    """Ren et al. 2018's term: the true map of a rigidly moved copy commutes with the orientation
+    operators (residual near 0); the true map onto the mirror image (x -> -x, faces turned so they
+    stay outward) anticommutes (residual of the order of the operators themselves), which the
+    intrinsic descriptors and every other term of the energy cannot see."""
+    from demo2robot.geometry.gradients import tangent_gradients
+    from demo2robot.matching.fmap import orientation_operators
+    shape = blob_creature(4, subdivisions=4, rotate=False).mesh
+    R = random_rotation(5)
+    copies = {"moved": Mesh(shape.vertices @ R.T, shape.faces),
+              "mirror": Mesh(shape.vertices * [-1.0, 1.0, 1.0], shape.faces[:, ::-1].copy())}
+    k = 12
+
+    def ops(mesh):
+        basis = spectral_basis(mesh.vertices, mesh.faces, k)
+        f = geometric_features(basis)
+        return basis, orientation_operators(basis, tangent_gradients(mesh.vertices, mesh.faces), f)
+    bm, O_M = ops(shape)
+    residual = {}
+    for name, mesh in copies.items():
+        bn, O_N = ops(mesh)
+        C = bn.project(bm.evecs)  # the true map (same vertices): Phi_N^+ Phi_M
+        residual[name] = (np.linalg.norm(C @ O_M - O_N @ C) / np.linalg.norm(O_N),
+                          np.linalg.norm(C @ O_M + O_N @ C) / np.linalg.norm(O_N))
+        # the paper's terms alone score both true maps alike (intrinsic descriptors are mirror-blind)
+        problem = build_problem(bm, bn, geometric_features(bm), geometric_features(bn), FmapConfig(k=k))
+        assert energy_terms(C[:k, :k], problem)["descriptor"] < 1e-6 * np.sum(bn.project(geometric_features(bn)) ** 2)
+    assert residual["moved"][0] < 0.05 < 0.5 < residual["moved"][1], residual
+    assert residual["mirror"][1] < 0.05 < 0.5 < residual["mirror"][0], residual
+    # and the term is in the energy only when asked
+    bn, O_N = ops(copies["mirror"])
+    on = build_problem(bm, bn, geometric_features(bm), geometric_features(bn), FmapConfig(k=k, orientation=1.0),
+                       orientation=(O_M, O_N))
+    assert "orientation" in on.terms and "orientation" not in build_problem(
+        bm, bn, geometric_features(bm), geometric_features(bn), FmapConfig(k=k)).terms

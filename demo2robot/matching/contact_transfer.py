@@ -96,7 +96,9 @@ def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple
 
 
 def _config(options) -> MatchConfig:
-    return MatchConfig(features=options.features, vertices=options.vertices, fast_remesh=options.remesh == "fast")
+    from demo2robot.matching.fmap import FmapConfig
+    return MatchConfig(features=options.features, vertices=options.vertices, fast_remesh=options.remesh == "fast",
+                       fmap=FmapConfig(orientation=options.orientation))
 
 
 def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:

@@ -8,6 +8,12 @@ soft point map Pi = Phi_N C Phi_M^+ (n_N x n_M, Pi[i, j]: target i <- source j).
   + beta  * sum_p ||C X_p - Y_p C||^2               descriptor commutativity (point-wise products)
   + w_ent * -sum clamp(Pi, 0, 1) log clamp(Pi, 0, 1) entropy of the clamped soft map (sparsity)
   + w_sum * (||Pi 1 - 1||^2 + ||Pi^T 1 - n_N/n_M||^2) soft-assignment (row and column sums)
+  + w_or  * sum_p ||C O^M_p - O^N_p C||^2            orientation (Ren et al. 2018; off unless asked)
+
+O_p is the operator h -> <n x grad f_p / |grad f_p|, grad h> in the reduced basis: the descriptor's
+gradient direction turned a quarter about the outward normal. A map that keeps the surface's orientation commutes with it; a
+mirror image (a left shoe onto a right one, a quadruped's left legs onto its right) turns it round,
+which intrinsic descriptors alone cannot see.
 
 Every term but the entropy is quadratic in vec(C) and is precomputed as one (k^2 x k^2) form,
 the sum-to-1 term included (Pi 1 = Phi_N C (Phi_M^T a_M) needs only O(n k) work, once), so an
@@ -43,6 +49,7 @@ class FmapConfig(BaseModel):
     beta: float = Field(1e-4, ge=0, description="descriptor commutativity")
     entropy: float = Field(1e-5, ge=0, description="entropy of the clamped soft map")
     sum_to_one: float = Field(1e-3, ge=0, description="row sums 1, column sums n_N/n_M")
+    orientation: float = Field(0.0, ge=0, description="orientation preservation (0: off, the paper's energy)")
     # 384: on the synthetic quick categories 256 samples lost 0.3 AUC on mugs against the exact
     # entropy; 384 and 512 stayed within the pair-to-pair noise of it (see benchmarks/RESULTS.md)
     entropy_samples: int | None = Field(
@@ -107,6 +114,32 @@ def pointwise_operators(basis: SpectralBasis, descriptors: np.ndarray) -> np.nda
     return (weighted.T @ outer).reshape(-1, k, k)  # one GEMM instead of d small ones
 
 
+def orientation_operators(basis: SpectralBasis, gradients, descriptors: np.ndarray) -> np.ndarray:
+    """O_p = Phi^+ diag(n x grad f_p / |grad f_p|) . grad Phi for every descriptor channel p: (d, k, k).
+    `gradients`: the mesh's TangentGradients (geometry/gradients.py; right-handed frames about the
+    outward normal, so the quarter turn is (gx, gy) -> (-gy, gx))."""
+    phi = basis.evecs
+    gx_f, gy_f = gradients.grad_x @ descriptors, gradients.grad_y @ descriptors  # (n, d)
+    # unit directions (as Ren et al.'s code does): only where the descriptor grows counts, not how
+    # fast, so no channel outweighs the others and the term's scale does not follow the features'
+    norm = np.hypot(gx_f, gy_f)
+    norm = np.maximum(norm, 1e-9 * max(float(norm.max()), 1e-300))
+    gx_f, gy_f = gx_f / norm, gy_f / norm
+    gx_phi, gy_phi = gradients.grad_x @ phi, gradients.grad_y @ phi  # (n, k)
+    weighted = (phi * basis.mass[:, None]).T  # Phi^+ (k, n)
+    # <J grad f, grad phi_l> = -gy_f * gx_phi + gx_f * gy_phi, per vertex and channel
+    return (np.einsum("kn,np,nl->pkl", weighted, -gy_f, gx_phi, optimize=True)
+            + np.einsum("kn,np,nl->pkl", weighted, gx_f, gy_phi, optimize=True))
+
+
+def _commutator_form(X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+    """The quadratic form of sum_p ||C X_p - Y_p C||^2 in vec(C) (row-major), X: (d, kM, kM), Y: (d, kN, kN)."""
+    kN, kM = Y.shape[1], X.shape[1]
+    cross = np.einsum("pab,pcd->acbd", Y, X).reshape(kN * kM, kN * kM)  # sum_p Y_p (x) X_p
+    H = np.kron(np.eye(kN), np.einsum("pab,pcb->ac", X, X)) + np.kron(np.einsum("pba,pbc->ac", Y, Y), np.eye(kM))
+    return H - cross - cross.T
+
+
 def build_problem(
     source: SpectralBasis,
     target: SpectralBasis,
@@ -115,6 +148,7 @@ def build_problem(
     config: FmapConfig,
     source_samples: np.ndarray | None = None,
     target_samples: np.ndarray | None = None,
+    orientation: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> FmapProblem:
     """Precompute every term for bases truncated to config.k.
 
@@ -122,11 +156,13 @@ def build_problem(
     source_samples/target_samples: vertex indices whose columns/rows of Pi carry the entropy
     term, from `entropy_samples_of(vertices, config)`: a per-mesh preprocessing step like the
     eigenbasis. When not given they are drawn here from the low spectral embedding.
+    orientation: (O^M, O^N) from `orientation_operators` on bases of at least config.k
+    eigenfunctions (needed when config.orientation > 0).
     """
     M, N = source.truncate(config.k), target.truncate(config.k)
     kN, kM = N.k, M.k
     nN, nM = N.evecs.shape[0], M.evecs.shape[0]
-    I_N, I_M = np.eye(kN), np.eye(kM)
+    I_N = np.eye(kN)
 
     F, G = M.project(f), N.project(g)  # (kM, d), (kN, d)
     terms: dict[str, QuadraticTerm] = {}
@@ -137,10 +173,12 @@ def build_problem(
     terms["laplacian"] = QuadraticTerm(np.diag(D.ravel()), np.zeros(kN * kM), 0.0)
 
     X, Y = pointwise_operators(M, f), pointwise_operators(N, g)  # (d, kM, kM), (d, kN, kN)
-    cross = np.einsum("pab,pcd->acbd", Y, X).reshape(kN * kM, kN * kM)  # sum_p Y_p (x) X_p
-    H_comm = np.kron(I_N, np.einsum("pab,pcb->ac", X, X)) + np.kron(np.einsum("pba,pbc->ac", Y, Y), I_M)
-    H_comm -= cross + cross.T
-    terms["commutativity"] = QuadraticTerm(H_comm, np.zeros(kN * kM), 0.0)
+    terms["commutativity"] = QuadraticTerm(_commutator_form(X, Y), np.zeros(kN * kM), 0.0)
+    if config.orientation > 0:
+        if orientation is None:
+            raise ValueError("FmapConfig.orientation > 0 needs the meshes' orientation operators")
+        O_M, O_N = orientation[0][:, :kM, :kM], orientation[1][:, :kN, :kN]
+        terms["orientation"] = QuadraticTerm(_commutator_form(O_M, O_N), np.zeros(kN * kM), 0.0)
 
     # Row sums r = Phi_N C u, u = Phi_M^T a_M; column sums c = diag(a_M) Phi_M C^T v, v = Phi_N^T 1.
     u = M.evecs.T @ M.mass
@@ -154,7 +192,7 @@ def build_problem(
     terms["sum_to_one"] = QuadraticTerm(H_rows + H_cols, b_rows + b_cols, float(nN + nM * target_col**2))
 
     weights = {"descriptor": 1.0, "laplacian": config.alpha, "commutativity": config.beta,
-               "sum_to_one": config.sum_to_one, "entropy": config.entropy}
+               "sum_to_one": config.sum_to_one, "entropy": config.entropy, "orientation": config.orientation}
     H = sum(weights[name] * t.H for name, t in terms.items())
     b = sum(weights[name] * t.b for name, t in terms.items())
     const = sum(weights[name] * t.const for name, t in terms.items())
@@ -275,9 +313,10 @@ def fit_functional_map(
     config: FmapConfig | None = None,
     source_samples: np.ndarray | None = None,
     target_samples: np.ndarray | None = None,
+    orientation: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> FmapResult:
     config = config or FmapConfig()
-    problem = build_problem(source, target, f, g, config, source_samples, target_samples)
+    problem = build_problem(source, target, f, g, config, source_samples, target_samples, orientation)
     return solve_fmap(problem, config)
 
 

@@ -15,7 +15,7 @@ from demo2robot.features.extract import FeaturesUsed, auto_for_appearance, resol
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.prepare import PreparedMesh, prepare_mesh
 from demo2robot.geometry.spectral import SpectralBasis, spectral_basis
-from demo2robot.matching.fmap import FmapConfig, FmapResult, entropy_samples_of, fit_functional_map
+from demo2robot.matching.fmap import FmapConfig, FmapResult, entropy_samples_of, fit_functional_map, orientation_operators
 from demo2robot.matching.pointwise import P2PMethod, extract_p2p, pi_argmax, spectral_nn_reverse, zoomout_sizes
 
 STAGES = ("remesh", "operators", "descriptors", "render", "backbone", "lift", "refine", "fmap", "p2p")
@@ -162,7 +162,8 @@ def match_inputs_at_sizes(
     timings = {} if timings is None else timings
     with _timed(timings, "fmap", report):
         result = fit_functional_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,
-                                    _samples_for(src, config), _samples_for(tgt, config))
+                                    _samples_for(src, config), _samples_for(tgt, config),
+                                    _orientation_for(src, tgt, config.fmap))
     out = {}
     with _timed(timings, "p2p", report):
         zoomed = [s for s in sizes if s]
@@ -175,6 +176,22 @@ def match_inputs_at_sizes(
     return {size: MatchResult(target_to_source, source_to_target, t2s, s2t, C, result, src.prepared, tgt.prepared,
                               src.used, dict(timings))
             for size, (C, t2s, s2t, target_to_source, source_to_target) in out.items()}
+
+
+def _orientation_for(src: MatchInput, tgt: MatchInput, config: FmapConfig) -> tuple[np.ndarray, np.ndarray] | None:
+    """Both meshes' orientation operators in the fit's basis, when the orientation term is on."""
+    if config.orientation <= 0:
+        return None
+    from demo2robot.geometry.gradients import tangent_gradients
+
+    def ops(item: MatchInput) -> np.ndarray:
+        mesh = item.prepared.mesh
+        if mesh.faces is None or not len(mesh.faces):
+            from demo2robot.errors import InputError
+            raise InputError(mesh.name or None, "the orientation term needs a triangle mesh (this one has no faces)")
+        return orientation_operators(item.basis.truncate(min(config.k, item.basis.k)),
+                                     tangent_gradients(mesh.vertices, mesh.faces), item.features)
+    return ops(src), ops(tgt)
 
 
 def _samples_for(item: MatchInput, config: MatchConfig) -> np.ndarray:
