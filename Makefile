@@ -20,11 +20,14 @@ demo: $(STAMP)
 quickstart: $(STAMP)
 	$(BIN)/demo2robot quickstart --out $(OUT)
 
+# two workers (pytest-xdist), one test file each at a time: a file's tests share its stage cache.
+# TEST_WORKERS=0 runs the suite in one process
+TEST_WORKERS ?= 2
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 test-all: $(STAMP)
-	$(BIN)/python -m pytest -q -m ""
+	$(BIN)/python -m pytest -q -m "" -n $(TEST_WORKERS) --dist loadfile
 
 recordings: $(STAMP)
 	$(BIN)/python scripts/make_recordings.py
