@@ -212,8 +212,8 @@ def detect_hands(colors: list[np.ndarray], depths: list[np.ndarray], above: list
         warnings.append(f"in {border_frames} frames no skin was recognised: the hand was taken as the far end "
                         "of what came in from the image border (a fixed camera's fallback; it cannot tell a "
                         "hand from an object the hand carries)")
-    return out, HandsReport(backend_name, sum(1 for h in found if h), colour.describe() if colour else None, warnings,
-                                 colour)
+    return out, HandsReport(backend_name, sum(1 for h in found if h), colour.describe() if colour else None,
+                            warnings, colour)
 
 
 def _near(mask: np.ndarray, width: float) -> np.ndarray:

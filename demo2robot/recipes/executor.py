@@ -108,6 +108,11 @@ def _pose_from_approach(point: np.ndarray, approach: np.ndarray) -> np.ndarray:
     return make_T(np.column_stack([x, np.cross(z, x), z]), point)
 
 
+def _approach_of(step: Step) -> np.ndarray:
+    """The step's preferred approach (world), from above when the recipe names none."""
+    return np.asarray(step.approach if step.approach is not None else [0.0, 0.0, -1.0], float)
+
+
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, float)
     return v / np.linalg.norm(v)
@@ -281,7 +286,7 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
     """The first grasp (best ranked) whose whole motion passes every check; each rejected grasp's
     reason is kept, and the first one is reported if none passes. `tool_tip`: a poke's tool tip in the
     TCP frame (tool: held), else the tip is tool_length along the approach."""
-    approach = np.asarray(step.approach if step.approach is not None else [0.0, 0.0, -1.0], float)
+    approach = _approach_of(step)
     candidates: list[tuple[np.ndarray, Grasp | None]] = []
     if step.action == "grasp":
         grasps = []
@@ -347,7 +352,7 @@ def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, gra
             keypoint: np.ndarray, t_index: int, start: float, via: str | None = None, branch: int = 0) -> StepPlan:
     # in and out along the grasp's approach; a poke along the step's (a held tool may point elsewhere
     # than the TCP's z)
-    z = T_goal[:3, 2] if step.action != "poke" or step.approach is None else _unit(step.approach)
+    z = T_goal[:3, 2] if step.action != "poke" else _unit(_approach_of(step))
     T_pre = T_goal.copy()
     T_pre[:3, 3] -= step.pregrasp * z
     width_open = setup.cal.gripper.max_opening
