@@ -218,6 +218,18 @@ def test_a_held_tool_pokes_with_its_far_end_turned_along_the_approach():
         np.testing.assert_allclose(T[:3, :3] @ tip / np.linalg.norm(tip), approach, atol=1e-12)  # pointing in
         np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
     assert abs(poses[0][:3, 0] @ poses[1][:3, 0]) < 0.5  # the roll turns about the tool's axis (x is across it)
+    # in a plan: the arm's held object from the scene state, or a one-line refusal when it holds nothing
+    from demo2robot.perception.scan import Scan
+    from demo2robot.recipes.executor import tool_tip_of
+    from demo2robot.robot.obstacles import SceneState
+    from demo2robot.robot.safety import PlanRejected
+    step = Step(name="poke", arm="ur5", action="poke", contact=1, tool="held")
+    scene, scan = SceneState([None]), Scan("t", "world", [world_pen], [np.eye(4)], np.zeros(3))
+    with pytest.raises(PlanRejected, match="step 'poke': tool: held, but arm ur5 holds nothing"):
+        tool_tip_of(step, scene, scan)
+    scene.held["ur5"] = held
+    np.testing.assert_allclose(tool_tip_of(step, scene, scan), tip)
+    assert tool_tip_of(step.model_copy(update={"tool": "length"}), scene, scan) is None
     with pytest.raises(pydantic.ValidationError, match="tool_length is for tool: length"):
         Step(name="poke", arm="ur5", action="poke", contact=1, tool="held", tool_length=0.05)
     with pytest.raises(pydantic.ValidationError, match="tool: held is for action: poke"):

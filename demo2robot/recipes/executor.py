@@ -125,6 +125,17 @@ def held_tool_tip(carried: Carried, mesh: Mesh) -> np.ndarray:
     return pts[int(np.argmax(np.linalg.norm(pts, axis=1)))]
 
 
+def tool_tip_of(step: Step, scene: SceneState, scan: Scan) -> np.ndarray | None:
+    """A `tool: held` poke's tool tip in the TCP frame (None for `tool: length`)."""
+    if step.tool != "held":
+        return None
+    if step.arm not in scene.held:
+        raise PlanRejected(f"plan refused: step {step.name!r}: tool: held, but arm {step.arm} holds nothing when "
+                           "the step starts (an earlier step of this arm must close on the tool)")
+    held = scene.held[step.arm]
+    return held_tool_tip(held, scan.objects[held.index])
+
+
 def tool_pose(keypoint: np.ndarray, approach: np.ndarray, tip: np.ndarray, roll_deg: float) -> np.ndarray:
     """The TCP pose that puts the tool's `tip` (TCP frame) at `keypoint`, the tool's axis (TCP to tip)
     pointing along `approach`, turned `roll_deg` about it."""
@@ -250,16 +261,9 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
             check_carried(sp.trajectory, setup, carried(sp), holding)
 
         transferred.append({"step": step.name, "contact": step.contact, "position": keypoint.tolist()})
-        tip = None
-        if step.tool == "held":
-            if step.arm not in scene.held:
-                raise PlanRejected(f"plan refused: step {step.name!r}: tool: held, but arm {step.arm} holds "
-                                   "nothing when the step starts (an earlier step of this arm must close on the tool)")
-            held = scene.held[step.arm]
-            tip = held_tool_tip(held, scan.objects[held.index])
         try:
             sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock, resting,
-                            scene.for_arm(step.arm), carried_check, tip)
+                            scene.for_arm(step.arm), carried_check, tool_tip_of(step, scene, scan))
         except PlanRejected as exc:
             # where the keypoints went, so that an evaluation can tell a bad keypoint from a bad plan
             exc.keypoints = transferred
