@@ -17,6 +17,7 @@ import numpy as np
 from demo2robot.features.config import FeatureConfig
 from demo2robot.features.extract import auto_for_appearance
 from demo2robot.geometry.mesh import Mesh
+from demo2robot.matching.fmap import FmapConfig
 from demo2robot.matching.local_quality import choose_map, local_distortion, map_agreement, medoid, patch_transfer
 from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs_at_sizes, prepare_input, with_features
 
@@ -96,7 +97,6 @@ def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple
 
 
 def _config(options) -> MatchConfig:
-    from demo2robot.matching.fmap import FmapConfig
     return MatchConfig(features=options.features, vertices=options.vertices, fast_remesh=options.remesh == "fast",
                        fmap=FmapConfig(orientation=options.orientation))
 

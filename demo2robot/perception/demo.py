@@ -210,27 +210,27 @@ SKIN_NEAR_CONTACT = 0.02  # m: a finger's reach around the contact, where the ha
 MAX_SKIN_FRACTION = 0.2
 
 
-def skin_fraction_near(point: np.ndarray, rec: Recording, analysis: SceneAnalysis, T_out_cam0: np.ndarray,
+def skin_fraction_near(point: np.ndarray, surface: np.ndarray, skin: np.ndarray,
                        radius: float = SKIN_NEAR_CONTACT) -> float:
-    """How much of the object surface within `radius` of `point` (output frame, first frame's object
-    poses) the hand detector calls skin in the first frame, before the hand came. Where the object is
-    skin-coloured the hand's outline against it is a guess, and so is a contact placed beside it."""
-    f, a = rec.frames[0], analysis[0]
-    pts, idx = backproject(f.depth, rec.intrinsics, a.objects)
-    if not len(pts):
-        return 0.0
-    near = np.linalg.norm(transform(T_out_cam0, pts) - point, axis=1) < radius
-    if near.sum() < 10:
-        return 0.0
-    skin = analysis.hands.skin(f.color).reshape(-1)[idx]
-    return float(skin[near].mean())
+    """How much of the object `surface` (points, output frame) within `radius` of `point` is `skin`
+    (per point). Where the object is skin-coloured the hand's outline against it is a guess, and so
+    is a contact placed beside it."""
+    near = np.linalg.norm(surface - point, axis=1) < radius
+    return float(skin[near].mean()) if near.sum() >= 10 else 0.0
 
 
 def skin_coloured_warnings(contacts: list[Contact], rec: Recording, analysis: SceneAnalysis,
                            T_out_cam0: np.ndarray) -> list[str]:
+    """A warning per contact on a skin-coloured part of its object, judged on the first frame (before
+    the hand came) with the recording's own hand detector."""
+    f, a = rec.frames[0], analysis[0]
+    pts, idx = backproject(f.depth, rec.intrinsics, a.objects)
+    if not len(pts) or not contacts:
+        return []
+    surface, skin = transform(T_out_cam0, pts), analysis.hands.skin(f.color).reshape(-1)[idx]
     out = []
     for c in contacts:
-        frac = skin_fraction_near(c.position, rec, analysis, T_out_cam0)
+        frac = skin_fraction_near(c.position, surface, skin)
         if frac > MAX_SKIN_FRACTION:
             out.append(f"contact {c.index} is on a skin-coloured part of the object ({frac:.0%} of its surface "
                        f"within {SKIN_NEAR_CONTACT * 100:.0f} cm, a print?): the hand's outline there, and so the "

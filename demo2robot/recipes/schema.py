@@ -64,8 +64,8 @@ class MatchOptions(BaseModel):
     alternatives: list[str] = Field(default_factory=lambda: ["geometric"])
     # Ren et al.'s orientation-preserving term (matching/fmap.py): tells left from right, which
     # intrinsic features cannot; assumes template and target have the same handedness (a left shoe
-    # onto a right one maps its outer side onto the right one's inner side). Off by default: not yet
-    # measured on the task scenes (benchmarks/RESULTS.md)
+    # onto a right one maps its outer side onto the right one's inner side). Off by default: at 1e-5
+    # (chosen on validation pairs) it lost 2 of 30 keypoints on the validation task scenes (RESULTS.md)
     orientation: float = Field(0.0, ge=0, description="weight of the orientation-preserving term (0: off)")
     transfer_radius: float = Field(0.01, ge=0, description="m: a keypoint moves as the medoid of this patch's image")
     # 0.9: a margin, so that a near tie (0.0324 vs 0.0323) keeps the primary map; chosen on validation
