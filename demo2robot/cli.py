@@ -299,52 +299,90 @@ def train(
     out_dim: int = typer.Option(512, metavar="N", help="output feature channels"),
     preservation: float = typer.Option(0.1, metavar="W", help="preservation-loss weight (0: the ablation)"),
     posenc: int = typer.Option(0, metavar="N", help="octaves of the xyz positional encoding in the input (the paper: 6)"),
+    batch: int = typer.Option(8, metavar="N", help="meshes per step, all processes together (the paper: 8)"),
+    lr: float = typer.Option(1e-3, metavar="LR", help="Adam learning rate"),
+    pairs: int = typer.Option(4096, metavar="N", help="vertex pairs per mesh pair and kind"),
+    vertices: str = typer.Option("500,2500", metavar="MIN,MAX", help="range of the remeshing target (the paper: 500,2500)"),
     instances: int = typer.Option(14, metavar="N", help="synthetic training instances per category (4 of them validate)"),
     categories: Optional[str] = typer.Option(None, metavar="A,B", help="comma-separated synthetic categories (default: every non-held-out one)"),
     weights: Optional[Path] = typer.Option(None, metavar="DIR", help="DINOv2 weights folder, for --backbone dinov2-*"),
     resolution: int = typer.Option(384, metavar="PX", help="render size in pixels"),
+    device: str = typer.Option("auto", metavar="auto|cpu|cuda", help="where the refiner trains (auto: this process's GPU if any)"),
     seed: int = typer.Option(0, metavar="N", help="seed of the augmentation, batches and initial weights"),
 ) -> None:
-    """Train the DiffusionNet refiner with the semantic-distance and preservation losses."""
-    from rich.progress import BarColumn, MofNCompleteColumn
+    """Train the DiffusionNet refiner with the semantic-distance and preservation losses.
 
-    from demo2robot.datasets.densecorr3d import DenseCorr3D
-    from demo2robot.training.data import synthetic_training_set
+    On several GPUs (or CPU processes): torchrun --nproc-per-node N -m demo2robot.training [options]."""
+    from demo2robot.training import distributed
     from demo2robot.training.train import TrainConfig, save
     from demo2robot.training.train import train as run_training
 
     _check_output(out, ".pt")
     try:
+        vmin, vmax = _int_pair(vertices, "--vertices")
         config = TrainConfig(backbone=backbone, epochs=epochs, variants=variants, width=width, blocks=blocks,
                              out_dim=out_dim, preservation=preservation, seed=seed, posenc_frequencies=posenc,
+                             batch=batch, lr=lr, pairs=pairs, vertices_min=vmin, vertices_max=vmax,
                              weights=str(weights) if weights else None, render={"resolution": resolution})
+        ranks = distributed.start(device)
     except ValueError as exc:
         raise InputError(None, str(exc).splitlines()[-1].strip()) from None
-    with counter_progress("preparing data") as report:
+    try:
+        result, dataset = _train_on_ranks(data, instances, categories, config, ranks, run_training)
+    finally:
+        distributed.stop(ranks)
+    if not ranks.main:
+        return
+    save(result, out, dataset, config)
+    best = result.epochs[result.best_epoch - 1]
+    typer.echo(f"checkpoint: {out} (epoch {best.epoch} of {len(result.epochs)}, validation AUC {best.val_auc:.4f}, "
+               f"backbone {config.backbone}, {ranks.world} process{'es' if ranks.world > 1 else ''} on {ranks.device.type})")
+
+
+def _int_pair(text: str, option: str) -> tuple[int, int]:
+    parts = text.split(",")
+    if len(parts) != 2 or not all(p.strip().isdigit() for p in parts):
+        raise ValueError(f"{option} must be two whole numbers MIN,MAX (got '{text}')")
+    return int(parts[0]), int(parts[1])
+
+
+def _train_on_ranks(data, instances, categories, config, ranks, run_training):
+    """The data (rank 0 generates a synthetic set first, so ranks never write one cache folder
+    together), then the training; only rank 0 shows progress."""
+    from rich.progress import BarColumn, MofNCompleteColumn
+
+    from demo2robot.datasets.densecorr3d import DenseCorr3D
+    from demo2robot.training.data import synthetic_training_set
+
+    def load(report=lambda s: None):
         try:
-            dataset = synthetic_training_set(instances, categories=_csv(categories), progress=lambda s: report(f"generating {s}")) \
+            return synthetic_training_set(instances, categories=_csv(categories), progress=report) \
                 if data == "synthetic" else DenseCorr3D(data)
         except ValueError as exc:
             raise InputError(None, str(exc)) from None
+
+    if ranks.main:
+        with counter_progress("preparing data") as report:
+            dataset = load(lambda s: report(f"generating {s}"))
+    ranks.broadcast(None)  # the others wait for rank 0's data
+    if not ranks.main:
+        dataset = load()
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                  TimeElapsedColumn(), console=err, transient=True) as bar:
+                  TimeElapsedColumn(), console=err, transient=True, disable=not ranks.main) as bar:
         task = bar.add_task("starting", total=None)
 
         def report(what: str, done: int, total: int) -> None:
             bar.update(task, description=what, completed=done, total=total)
 
         def epoch_done(log) -> None:
-            bar.console.print(f"epoch {log.epoch}: semantic {log.semantic:.4f}, preservation {log.preservation:.4f}, "
-                              f"validation AUC {log.val_auc:.4f}, diffusing channels per block {log.diffusing} ({log.seconds:.0f} s)")
+            if ranks.main:
+                bar.console.print(f"epoch {log.epoch}: semantic {log.semantic:.4f}, preservation {log.preservation:.4f}, "
+                                  f"validation AUC {log.val_auc:.4f}, diffusing channels per block {log.diffusing} ({log.seconds:.0f} s)")
 
         try:
-            result = run_training(dataset, config, report, epoch_done)
+            return run_training(dataset, config, report if ranks.main else None, epoch_done, ranks), dataset
         except ValueError as exc:
             raise InputError(dataset.root, str(exc)) from None
-    save(result, out, dataset, config)
-    best = result.epochs[result.best_epoch - 1]
-    typer.echo(f"checkpoint: {out} (epoch {best.epoch} of {len(result.epochs)}, validation AUC {best.val_auc:.4f}, "
-               f"backbone {config.backbone})")
 
 
 @app.command()

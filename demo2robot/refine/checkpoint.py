@@ -59,7 +59,8 @@ def load_checkpoint(path: str | Path, backbone: str | None = None) -> tuple[Refi
         raise InputError(path, f"checkpoint config is invalid: {str(exc).splitlines()[0]}") from None
     if backbone is not None and config.backbone != backbone:
         raise InputError(path, f"checkpoint was trained on backbone '{config.backbone}', not '{backbone}' "
-                               f"(use --features {config.backbone}, or train one for '{backbone}' with demo2robot train)")
+                               f"(use {_features_option(config.backbone)}, or train one for '{backbone}' with "
+                               f"demo2robot train --backbone {backbone})")
     model = Refiner(config)
     try:
         model.load_state_dict({k: v.float() for k, v in payload["state"].items()})
@@ -67,3 +68,10 @@ def load_checkpoint(path: str | Path, backbone: str | None = None) -> tuple[Refi
         raise InputError(path, f"checkpoint weights do not fit its config: {str(exc).splitlines()[0]}") from None
     meta = {k: payload.get(k) for k in ("data_description", "data_hash", "training")}
     return model.eval(), meta
+
+
+def _features_option(backbone: str) -> str:
+    """The match options that select a backbone ('dinov2-small' is --features dinov2 --dinov2-size small)."""
+    if backbone.startswith("dinov2-"):
+        return f"--features dinov2 --dinov2-size {backbone.split('-', 1)[1]}"
+    return f"--features {backbone}"

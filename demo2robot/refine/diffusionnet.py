@@ -39,6 +39,9 @@ class MeshOperators:
                              torch.as_tensor(basis.evecs, dtype=torch.float32),
                              torch.as_tensor(basis.mass, dtype=torch.float32), _sparse(grads.grad_x), _sparse(grads.grad_y))
 
+    def to(self, device) -> "MeshOperators":
+        return MeshOperators(*(t.to(device) for t in (self.evals, self.evecs, self.mass, self.grad_x, self.grad_y)))
+
 
 def _sparse(m: sp.spmatrix) -> torch.Tensor:
     m = sp.csr_matrix(m)

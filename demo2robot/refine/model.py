@@ -59,4 +59,5 @@ class Refiner(nn.Module):
     @torch.no_grad()
     def features(self, inputs: np.ndarray, ops: MeshOperators) -> np.ndarray:
         self.eval()
-        return self(torch.from_numpy(inputs), ops).numpy()
+        device = self.input_mean.device
+        return self(torch.from_numpy(inputs).to(device), ops.to(device)).cpu().numpy()

@@ -48,6 +48,10 @@ class Sample:
     def with_inputs(self, config: RefinerConfig) -> "Sample":
         return replace(self, inputs=refiner_inputs(self.lifted, self.basis, self.vertices, config))
 
+    def on(self, device) -> "Sample":
+        """The operators on the training device (the arrays stay NumPy; a step moves its slices)."""
+        return replace(self, ops=self.ops.to(device))
+
 
 def slice_half(mesh: Mesh, direction: np.ndarray) -> Mesh:
     """Faces whose centroid lies on the +direction side of the bounding-box centre, cleaned."""

@@ -5,10 +5,16 @@ remeshing and operators cost ~1 s a sample on a CPU, the refiner step much less)
 epoch visits them all in category-paired batches: two samples of one category per pair, vertex
 pairs drawn within each and across the two, D_semantic across meshes taken from the second
 mesh's groups (the appendix's definition).
+
+Under torchrun every rank builds a share of the pool and of the validation, and each step's pairs
+are split across ranks (DistributedDataParallel sums their gradients). Every random draw is a
+function of (seed, sample) or (seed, epoch, step, pair), not of the order work is done in, so N
+processes follow one process's loss trajectory up to float summation order.
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -29,8 +35,13 @@ from demo2robot.matching.matcher import MatchConfig, MatchInput, match_inputs
 from demo2robot.refine.checkpoint import save_checkpoint
 from demo2robot.refine.diffusionnet import diffusing_channels
 from demo2robot.refine.model import Refiner, RefinerConfig
+from demo2robot.training.distributed import Ranks
 from demo2robot.training.losses import pair_distances, preservation_loss, semantic_distance_loss
 from demo2robot.training.samples import Augmentation, Sample, make_sample
+
+
+log = logging.getLogger(__name__)
+REDRAWS = 5  # augmentations tried per training sample before the instance is called unusable
 
 
 class TrainConfig(BaseModel):
@@ -80,6 +91,8 @@ class TrainResult:
     model: Refiner
     epochs: list[EpochLog] = field(default_factory=list)
     best_epoch: int = 0
+    step_losses: list[float] = field(default_factory=list)  # the batch loss of every step, all ranks together
+    world: int = 1
 
 
 Report = Callable[[str, int, int], None]  # (what, done, total)
@@ -91,17 +104,27 @@ def lifting_extractor(config: TrainConfig) -> Extractor:
     return Extractor(fc, FeaturesUsed(kind=config.backbone, backbone=backbone.name), backbone)
 
 
-def build_pool(instances: list[Instance], config: TrainConfig, extractor: Extractor, report: Report | None) -> list[Sample]:
+def build_pool(instances: list[Instance], config: TrainConfig, extractor: Extractor, report: Report | None,
+               ranks: Ranks = Ranks()) -> list[Sample]:
     aug = Augmentation(config.rotate, config.slice_probability, (config.vertices_min, config.vertices_max))
-    rng = np.random.default_rng(config.seed)
-    pool = []
     total = len(instances) * config.variants
-    for inst in instances:
-        for _ in range(config.variants):
-            if report:
-                report(f"augmenting {inst.id}", len(pool), total)
-            pool.append(make_sample(inst, extractor, rng, aug))
-    return pool
+    done = 0
+
+    def one(k: int) -> Sample:
+        nonlocal done
+        inst = instances[k // config.variants]
+        if report:
+            report(f"augmenting {inst.id}", done * ranks.world, total)
+        done += 1
+        # a generator per sample, so that which rank draws it changes nothing
+        for attempt in range(REDRAWS):
+            try:
+                return make_sample(inst, extractor, np.random.default_rng([config.seed, k, attempt]), aug)
+            except RuntimeError as exc:  # a slice the remesher cannot bring under budget: draw again
+                log.info("training sample %d (%s): %s; drawing another augmentation", k, inst.id, exc)
+        raise ValueError(f"{inst.id}: no augmentation of it could be remeshed in {REDRAWS} draws")
+
+    return ranks.gather(total, one)
 
 
 def standardise(model: Refiner, pool: list[Sample]) -> None:
@@ -110,9 +133,16 @@ def standardise(model: Refiner, pool: list[Sample]) -> None:
     model.input_std.copy_(torch.from_numpy(np.maximum(x.std(0), 1e-3)))
 
 
+def pair_generator(seed: int, epoch: int, step: int, pair: int) -> torch.Generator:
+    """The vertex-pair draws of one mesh pair in one step, whichever rank computes it."""
+    state = np.random.SeedSequence([seed, epoch, step, pair]).generate_state(1, np.uint64)[0]
+    return torch.Generator().manual_seed(int(state >> np.uint64(1)))
+
+
 def pair_loss(model: Refiner, a: Sample, b: Sample, config: TrainConfig, gen: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
-    fa = model(torch.from_numpy(a.inputs), a.ops)
-    fb = model(torch.from_numpy(b.inputs), b.ops)
+    device = model.input_mean.device
+    fa = model(torch.from_numpy(a.inputs).to(device), a.ops)
+    fb = model(torch.from_numpy(b.inputs).to(device), b.ops)
     la, lb = torch.from_numpy(a.labels), torch.from_numpy(b.labels)
     va, vb = torch.nonzero(la >= 0)[:, 0], torch.nonzero(lb >= 0)[:, 0]
     P = config.pairs
@@ -122,17 +152,40 @@ def pair_loss(model: Refiner, a: Sample, b: Sample, config: TrainConfig, gen: to
 
     i1, j1, i2, j2, i3, j3 = draw(va), draw(va), draw(vb), draw(vb), draw(va), draw(vb)
     Da, Db = torch.from_numpy(a.group_distances).float(), torch.from_numpy(b.group_distances).float()
-    feat = torch.cat([pair_distances(fa, fa, i1, j1), pair_distances(fb, fb, i2, j2), pair_distances(fa, fb, i3, j3)])
     sem = torch.cat([Da[la[i1], la[j1]], Db[lb[i2], lb[j2]], Db[la[i3], lb[j3]]])
     ok = torch.isfinite(sem)
-    semantic = semantic_distance_loss(feat[ok], sem[ok])
+    i1, j1, i2, j2, i3, j3 = (t.to(device) for t in (i1, j1, i2, j2, i3, j3))
+    feat = torch.cat([pair_distances(fa, fa, i1, j1), pair_distances(fb, fb, i2, j2), pair_distances(fa, fb, i3, j3)])
+    semantic = semantic_distance_loss(feat[ok.to(device)], sem[ok].to(device))
     C = model.config.feature_dim
-    pres = torch.zeros(())
+    pres = torch.zeros((), device=device)
     if config.preservation > 0:
         for s, f in ((a, fa), (b, fb)):
-            target = (torch.from_numpy(s.lifted) - model.input_mean[:C]) / model.input_std[:C]
-            pres = pres + 0.5 * preservation_loss(target, model.back_projection(f), torch.from_numpy(s.seen))
+            target = (torch.from_numpy(s.lifted).to(device) - model.input_mean[:C]) / model.input_std[:C]
+            pres = pres + 0.5 * preservation_loss(target, model.back_projection(f), torch.from_numpy(s.seen).to(device))
     return semantic, pres
+
+
+class StepLoss(torch.nn.Module):
+    """One rank's part of a step's loss, as one forward pass (what DistributedDataParallel wraps).
+
+    A rank's pairs are scaled by world / len(group): DDP averages the ranks' gradients, so the sum
+    is the single-process gradient of the batch mean. A rank with no pair in a short batch runs
+    one pair at weight 0, because every rank must take part in each gradient reduction."""
+
+    def __init__(self, model: Refiner, config: TrainConfig):
+        super().__init__()
+        self.model = model
+        self.config = config
+
+    def forward(self, pairs: list[tuple[Sample, Sample, torch.Generator]], scale: float):
+        loss = torch.zeros((), device=self.model.input_mean.device)
+        sem_sum = pres_sum = 0.0
+        for a, b, gen in pairs:
+            sem, pres = pair_loss(self.model, a, b, self.config, gen)
+            loss = loss + scale * (sem + self.config.preservation * pres)
+            sem_sum, pres_sum = sem_sum + sem.item(), pres_sum + pres.item()
+        return loss, sem_sum, pres_sum
 
 
 def batches(pool: list[Sample], batch: int, rng: np.random.Generator) -> list[list[tuple[int, int]]]:
@@ -152,53 +205,75 @@ class Validator:
     """Validation AUC with the bench's own scoring: ordered pairs of distinct val instances within each
     category (a self-pair scores near 1 and only shrinks the differences the choice is made on)."""
 
-    def __init__(self, instances: list[Instance], extractor: Extractor, model_config: RefinerConfig):
-        self.samples = [make_sample(i, extractor, None).with_inputs(model_config) for i in instances]
+    def __init__(self, instances: list[Instance], extractor: Extractor, model_config: RefinerConfig,
+                 ranks: Ranks = Ranks()):
+        self.ranks = ranks
+        self.samples = ranks.gather(len(instances), lambda k: make_sample(instances[k], extractor, None).with_inputs(model_config))
         self.instances = instances
         self.dists = {i.id: distance_to_groups(i.simple_mesh.vertices, i.simple_mesh.faces, i.groups) for i in instances}
         # features are supplied, not computed; k = 10 without ZoomOut: cheaper, and it is the
         # criterion the shipped checkpoint's best epoch was chosen by
         self.config = MatchConfig(vertices=None, features="geometric", zoomout=None)
+        by_cat: dict[str, list[int]] = {}
+        for k, inst in enumerate(instances):
+            by_cat.setdefault(inst.category, []).append(k)
+        self.pairs = [(a, b) for members in by_cat.values() for a in members for b in members if a != b]
 
     def __call__(self, model: Refiner) -> float:
-        if not self.samples:
+        if not self.pairs:
             return float("nan")
-        inputs = []
-        for s in self.samples:
-            f = fmap_scaled(model.features(s.inputs, s.ops), s.basis.mass)
-            inputs.append(MatchInput(s.prepared, s.basis, f, entropy_samples_of(s.vertices, self.config.fmap),
-                                     FeaturesUsed(kind="validation")))
-        by_cat: dict[str, list[int]] = {}
-        for k, inst in enumerate(self.instances):
-            by_cat.setdefault(inst.category, []).append(k)
-        scores = []
-        for members in by_cat.values():
-            curves = []
-            for a in members:
-                for b in (m for m in members if m != a):
-                    t2s = match_inputs(inputs[a], inputs[b], self.config).target_to_source
-                    ia, ib = self.instances[a], self.instances[b]
-                    curves.append(auc_of(semantic_scorer(ia, ib, self.dists[ia.id])(t2s)))
-            if curves:
-                scores.append(float(np.mean(curves)))
-        return float(np.mean(scores)) if scores else float("nan")
+        features = {}
+
+        def input_of(k: int) -> MatchInput:
+            if k not in features:  # only the samples this rank's pairs need
+                s = self.samples[k]
+                f = fmap_scaled(model.features(s.inputs, s.ops), s.basis.mass)
+                features[k] = MatchInput(s.prepared, s.basis, f, entropy_samples_of(s.vertices, self.config.fmap),
+                                         FeaturesUsed(kind="validation"))
+            return features[k]
+
+        def score(p: int) -> float:
+            a, b = self.pairs[p]
+            t2s = match_inputs(input_of(a), input_of(b), self.config).target_to_source
+            ia, ib = self.instances[a], self.instances[b]
+            return auc_of(semantic_scorer(ia, ib, self.dists[ia.id])(t2s))
+
+        curves = self.ranks.gather(len(self.pairs), score)
+        by_cat: dict[str, list[float]] = {}
+        for (a, _), c in zip(self.pairs, curves):
+            by_cat.setdefault(self.instances[a].category, []).append(c)
+        return float(np.mean([np.mean(v) for v in by_cat.values()]))
 
 
 def train(dataset: DenseCorr3D, config: TrainConfig, report: Report | None = None,
-          epoch_done: Callable[[EpochLog], None] | None = None) -> TrainResult:
+          epoch_done: Callable[[EpochLog], None] | None = None, ranks: Ranks = Ranks()) -> TrainResult:
+    """Train on the dataset's train split, choosing the epoch by validation AUC. Every rank of a
+    torchrun job calls this with its own `ranks`; all return the same model."""
     torch.manual_seed(config.seed)
-    gen = torch.Generator().manual_seed(config.seed)
     rng = np.random.default_rng(config.seed + 1)
     train_set = dataset.split("train")
     if not train_set:
         raise ValueError(f"{dataset.root} has no training instances (train_files.txt)")
+    if config.batch // 2 < ranks.world and ranks.main:
+        log.warning("--batch %d is %d mesh pairs a step for %d processes: %d of them idle each step; "
+                    "--batch %d gives every process a pair", config.batch, config.batch // 2, ranks.world,
+                    ranks.world - config.batch // 2, 2 * ranks.world)
     extractor = lifting_extractor(config)
     model = Refiner(config.refiner_config(extractor.backbone.dim))
-    pool = [s.with_inputs(model.config) for s in build_pool(train_set, config, extractor, report)]
+    pool = [s.with_inputs(model.config) for s in build_pool(train_set, config, extractor, report, ranks)]
     standardise(model, pool)
-    validator = Validator(dataset.split("val"), extractor, model.config)
+    validator = Validator(dataset.split("val"), extractor, model.config, ranks)
+    model.to(ranks.device)
+    pool = [s.on(ranks.device) for s in pool]
+    step_loss = StepLoss(model, config)
+    if ranks.distributed:
+        from torch.nn.parallel import DistributedDataParallel
+
+        # the back-projection takes no part without the preservation loss
+        step_loss = DistributedDataParallel(step_loss, device_ids=[ranks.device.index] if ranks.device.type == "cuda" else None,
+                                            find_unused_parameters=config.preservation == 0)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
-    result = TrainResult(model)
+    result = TrainResult(model, world=ranks.world)
     best, best_state = -np.inf, None
     for epoch in range(1, config.epochs + 1):
         t0 = time.perf_counter()
@@ -207,13 +282,18 @@ def train(dataset: DenseCorr3D, config: TrainConfig, report: Report | None = Non
         plan = batches(pool, config.batch, rng)
         for step, group in enumerate(plan):
             opt.zero_grad()
-            loss = torch.zeros(())
-            for i, j in group:
-                sem, pres = pair_loss(model, pool[i], pool[j], config, gen)
-                loss = loss + (sem + config.preservation * pres) / len(group)
-                sem_sum, pres_sum, n = sem_sum + sem.item(), pres_sum + pres.item(), n + 1
+            mine = [(pool[i], pool[j], pair_generator(config.seed, epoch, step, k))
+                    for k, (i, j) in enumerate(group) if k % ranks.world == ranks.rank]
+            scale = ranks.world / len(group)
+            if not mine:
+                i, j = group[0]
+                mine, scale = [(pool[i], pool[j], pair_generator(config.seed, epoch, step, 0))], 0.0
+            loss, sem, pres = step_loss(mine, scale)
             loss.backward()
             opt.step()
+            sem, pres = ranks.total(sem if scale else 0.0, pres if scale else 0.0)
+            sem_sum, pres_sum, n = sem_sum + sem, pres_sum + pres, n + len(group)
+            result.step_losses.append((sem + config.preservation * pres) / len(group))
             if report:
                 report(f"epoch {epoch}/{config.epochs} semantic {sem_sum / n:.3f} preservation {pres_sum / n:.3f}",
                        step + 1, len(plan))
@@ -224,7 +304,8 @@ def train(dataset: DenseCorr3D, config: TrainConfig, report: Report | None = Non
             epoch_done(log)
         if not np.isfinite(val) or val > best:
             best, result.best_epoch = (val if np.isfinite(val) else best), epoch
-            best_state = {k: v.clone() for k, v in model.state_dict().items()}
+            best_state = {k: v.detach().cpu().clone() for k, v in model.state_dict().items()}
+    model.to("cpu")
     if best_state is not None:
         model.load_state_dict(best_state)
     return result
@@ -238,5 +319,5 @@ def describe(dataset: DenseCorr3D, config: TrainConfig) -> str:
 
 def save(result: TrainResult, path, dataset: DenseCorr3D, config: TrainConfig) -> None:
     training = {"epochs": [vars(e) for e in result.epochs], "best_epoch": result.best_epoch,
-                "config": config.model_dump()}
+                "config": config.model_dump(), "processes": result.world, "step_losses": result.step_losses}
     save_checkpoint(result.model, path, describe(dataset, config), training)

@@ -82,6 +82,9 @@ class Dinov2:
         folder = locate(size, weights)
         if folder is None:
             raise InputError(None, f"DINOv2-{size} weights not found locally; {how_to_supply(size)}")
+        from transformers.utils import logging as hf_logging
+
+        hf_logging.disable_progress_bar()  # its loading bar on stderr would break one-line errors and logs
         try:
             self.model = Dinov2Model.from_pretrained(str(folder), local_files_only=True).eval()
         except Exception as exc:  # transformers and safetensors raise many types for a broken folder
