@@ -153,6 +153,8 @@ def match(
     zoomout: int = typer.Option(50, metavar="K", help="refine the functional map with ZoomOut up to this many eigenfunctions (0 = off)"),
     orientation: float = typer.Option(0.0, metavar="W", help="weight of the orientation-preserving term (tells left from "
                                       "right; assumes the same handedness; 0 = off)"),
+    partial: str = typer.Option("off", metavar="off|auto|on", help="partial functional maps for one-sided scans: auto "
+                                "when a mesh's open area says so (see the README)"),
     picture: Optional[Path] = typer.Option(None, metavar="PNG", help="also write a correspondence picture (.png)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (timings, counts) on stdout, nothing else"),
 ) -> None:
@@ -160,6 +162,7 @@ def match(
     from demo2robot.matching.fmap import FmapConfig
     from demo2robot.matching.correspondence import Correspondence
     from demo2robot.matching.matcher import MatchConfig, match_meshes
+    from demo2robot.matching.partial import PartialConfig
     from demo2robot.matching.transfer import load_keypoints, transfer_keypoints
 
     if p2p not in ("nn", "argmax", "hungarian"):
@@ -170,13 +173,16 @@ def match(
         raise InputError(None, f"--vertices must be 0 or at least 50 (got {vertices})")
     if orientation < 0:
         raise InputError(None, f"--orientation must be at least 0 (got {orientation})")
+    if partial not in ("off", "auto", "on"):
+        raise InputError(None, f"--partial must be off, auto or on (got '{partial}')")
     _check_output(out, ".npz")
     if picture is not None:
         _check_output(picture, ".png")
     fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size,
                         geometric_weight)
     config = MatchConfig(vertices=vertices or None, features=fc, p2p=p2p, zoomout=zoomout or None,
-                         fast_remesh=remesh == "fast", fmap=FmapConfig(orientation=orientation))
+                         fast_remesh=remesh == "fast", fmap=FmapConfig(orientation=orientation),
+                         partial=PartialConfig(mode=partial))
 
     t0 = time.perf_counter()
     src_mesh, tgt_mesh = _load(source), _load(target)
@@ -194,6 +200,7 @@ def match(
         **_match_summary(result, src_mesh, tgt_mesh, load_time),
         "fmap": {"k": int(result.C.shape[0]), "iterations": result.fmap.iterations, "converged": result.fmap.converged,
                  "orientation": orientation, "terms": {k: round(v, 8) for k, v in result.fmap.terms.items()}},
+        "overlap": result.overlap.summary(),
     }
     if source_kp is not None:
         summary["keypoints"] = [k.model_dump() for k in transfer_keypoints(source_kp, result.source_to_target, src_mesh, tgt_mesh)]

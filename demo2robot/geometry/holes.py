@@ -87,3 +87,28 @@ def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_hei
         return mesh
     return Mesh(np.concatenate(verts), np.concatenate(faces),
                 np.concatenate(colors).astype(np.float32) if colors is not None else None, name=mesh.name)
+
+
+def open_area_fraction(mesh: Mesh) -> float:
+    """Area of the holes over the surface's own area plus theirs: 0 for a closed surface, about 1/3
+    for one side of a round object seen from one view. A hole is a connected set of boundary edges
+    (a seen region's jagged rim touches itself, so ordered loops would break it into specks); its
+    area is the norm of its vector area 1/2 sum a x b over its edges, which needs no ordering and in
+    which an edge walked there and back cancels."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    from demo2robot.geometry.mesh import face_areas
+
+    f = mesh.faces
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    _, inverse, counts = np.unique(np.sort(e, axis=1), axis=0, return_inverse=True, return_counts=True)
+    rim = e[counts[inverse.reshape(-1)] == 1]
+    if not len(rim):
+        return 0.0
+    n = mesh.n_vertices
+    _, hole = connected_components(sp.coo_matrix((np.ones(len(rim)), (rim[:, 0], rim[:, 1])), shape=(n, n)), directed=False)
+    vector = np.zeros((hole.max() + 1, 3))
+    np.add.at(vector, hole[rim[:, 0]], 0.5 * np.cross(mesh.vertices[rim[:, 0]], mesh.vertices[rim[:, 1]]))
+    holes = float(np.linalg.norm(vector, axis=1).sum())
+    return holes / (float(face_areas(mesh.vertices, f).sum()) + holes)

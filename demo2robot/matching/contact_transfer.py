@@ -20,6 +20,7 @@ from demo2robot.geometry.mesh import Mesh
 from demo2robot.matching.fmap import FmapConfig
 from demo2robot.matching.local_quality import choose_map, local_distortion, map_agreement, medoid, patch_transfer
 from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs_at_sizes, prepare_input, with_features
+from demo2robot.matching.partial import PartialConfig
 
 
 @dataclass(frozen=True)
@@ -98,7 +99,7 @@ def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple
 
 def _config(options) -> MatchConfig:
     return MatchConfig(features=options.features, vertices=options.vertices, fast_remesh=options.remesh == "fast",
-                       fmap=FmapConfig(orientation=options.orientation))
+                       fmap=FmapConfig(orientation=options.orientation), partial=PartialConfig(mode=options.partial))
 
 
 def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:

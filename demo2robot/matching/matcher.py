@@ -12,10 +12,13 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from demo2robot.features.config import FeatureConfig
 from demo2robot.features.extract import FeaturesUsed, auto_for_appearance, resolve_features
+from demo2robot.geometry.holes import open_area_fraction
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.prepare import PreparedMesh, prepare_mesh
 from demo2robot.geometry.spectral import SpectralBasis, spectral_basis
 from demo2robot.matching.fmap import FmapConfig, FmapResult, entropy_samples_of, fit_functional_map, orientation_operators
+from demo2robot.matching.partial import (Overlap, PartialConfig, decide, fit_partial_map, masked_point_maps,
+                                         partial_zoomout_sizes)
 from demo2robot.matching.pointwise import P2PMethod, extract_p2p, pi_argmax, spectral_nn_reverse, zoomout_sizes
 
 STAGES = ("remesh", "operators", "descriptors", "render", "backbone", "lift", "refine", "fmap", "p2p")
@@ -36,6 +39,8 @@ class MatchConfig(BaseModel):
     # 50: with the shipped refiner, validation AUC 0.830 at k = 10 alone, 0.892 refined to 50
     # (geometric features 0.835 -> 0.858; 30: 0.888, 80: 0.897); see benchmarks/RESULTS.md
     zoomout: int | None = Field(50, ge=2, description="refine with ZoomOut up to this many eigenfunctions; None = off")
+    # off by default: see PARTIAL_DEFAULT in partial.py (what validation measured)
+    partial: PartialConfig = PartialConfig(mode="off")
 
     @field_validator("features", mode="before")
     @classmethod
@@ -56,6 +61,7 @@ class MatchResult:
     target: PreparedMesh
     features: FeaturesUsed
     timings: dict[str, float] = field(default_factory=dict)
+    overlap: Overlap | None = None  # full or partial matching, and the masks
 
 
 @contextmanager
@@ -160,21 +166,35 @@ def match_inputs_at_sizes(
     """`match_inputs` at several ZoomOut sizes (None: no ZoomOut): one fit, one ZoomOut run to the
     largest size; each result is the one `match_inputs` gives with `zoomout` set to its size."""
     timings = {} if timings is None else timings
+    opened = (open_area_fraction(src.prepared.mesh), open_area_fraction(tgt.prepared.mesh))
+    partial = decide(*opened, config.partial)
     with _timed(timings, "fmap", report):
-        result = fit_functional_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,
-                                    _samples_for(src, config), _samples_for(tgt, config),
-                                    _orientation_for(src, tgt, config.fmap))
+        if any(partial):
+            result, vM, vN = fit_partial_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,
+                                             config.partial, partial, _samples_for(src, config), _samples_for(tgt, config))
+        else:
+            result = fit_functional_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,
+                                        _samples_for(src, config), _samples_for(tgt, config),
+                                        _orientation_for(src, tgt, config.fmap))
+            vM, vN = np.ones(src.basis.evecs.shape[0]), np.ones(tgt.basis.evecs.shape[0])
+    overlap = Overlap.of(partial, opened, vM, vN, src.basis, tgt.basis)
     out = {}
     with _timed(timings, "p2p", report):
         zoomed = [s for s in sizes if s]
-        maps = zoomout_sizes(result.C, src.basis, tgt.basis, zoomed) if zoomed else {}
+        if any(partial):
+            maps = partial_zoomout_sizes(result.C, src.basis, tgt.basis, vM, vN, zoomed) if zoomed else {}
+        else:
+            maps = zoomout_sizes(result.C, src.basis, tgt.basis, zoomed) if zoomed else {}
         for size in sizes:
             C = maps[size] if size else result.C
-            t2s, s2t = point_maps(C, src.basis, tgt.basis, config.p2p)
+            if any(partial):
+                t2s, s2t = masked_point_maps(C, src.basis, tgt.basis, vM, vN)
+            else:
+                t2s, s2t = point_maps(C, src.basis, tgt.basis, config.p2p)
             out[size] = (C, t2s, s2t, lift_map(t2s, src.prepared, tgt.prepared), lift_map(s2t, tgt.prepared, src.prepared))
     timings["total"] = sum(timings.get(s, 0.0) for s in STAGES)
     return {size: MatchResult(target_to_source, source_to_target, t2s, s2t, C, result, src.prepared, tgt.prepared,
-                              src.used, dict(timings))
+                              src.used, dict(timings), overlap)
             for size, (C, t2s, s2t, target_to_source, source_to_target) in out.items()}
 
 
