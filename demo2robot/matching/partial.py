@@ -23,10 +23,10 @@ side: 0.22-0.44; the bundled fused scans: 0 to 0.37, so `auto` would change the 
 
 PARTIAL_DEFAULT: off in MatchConfig and the recipes. On the validation split
 (benchmarks/bench_partial.py, 6 categories x 6 ordered pairs) the partial steps gained 0.01 AUC
-full-to-partial and lost 0.01-0.03 partial-to-partial; a mask made from the labels gained 0.03
-with one view and nothing with three, so even a perfect mask here would not lift these scores
-much: the learned features of a one-sided scan are the weaker link (RESULTS.md has the same
-pairs whole-to-whole beside them).
+full-to-partial and lost 0.01-0.03 partial-to-partial; scored once on the test split they lost
+0.015-0.022 full-to-partial. A mask made from the labels gained at most 0.045: the learned features
+of a one-sided scan, far below the whole shape's on the same pairs (0.46-0.53 against 0.82), are the
+larger loss (benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations
