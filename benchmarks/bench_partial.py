@@ -30,7 +30,6 @@ from scipy.spatial import cKDTree
 from demo2robot.datasets.densecorr3d import DenseCorr3D, Instance
 from demo2robot.evaluation.metrics import auc, distance_to_groups, semantic_errors
 from demo2robot.evaluation.partial_views import seen_part, side_directions
-from demo2robot.geometry.holes import open_area_fraction
 from demo2robot.io.meshes import load_mesh
 from demo2robot.matching.matcher import MatchConfig, MatchInput, match_inputs, prepare_input
 from demo2robot.matching.partial import PartialConfig
@@ -42,7 +41,6 @@ DEFAULT_CATEGORIES = "banana,mug,shoe,chair,hammer,quadruped"  # round, handled,
 class Side:
     item: MatchInput
     to_simple: np.ndarray  # input vertex -> nearest simple_mesh vertex
-    open_area: float
 
 
 def side(inst: Instance, views: int, azimuth: float, config: MatchConfig) -> Side:
@@ -50,13 +48,13 @@ def side(inst: Instance, views: int, azimuth: float, config: MatchConfig) -> Sid
     simple = inst.simple_mesh
     if views == 0:  # the whole shape, as `demo2robot bench` matches it
         item = prepare_input(simple, config.model_copy(update={"vertices": None}), appearance=color)
-        return Side(item, np.arange(simple.n_vertices), 0.0)
+        return Side(item, np.arange(simple.n_vertices))
     part = seen_part(color, side_directions(views, azimuth))
     try:  # the fast search; both searches give up on some crops' jagged rims (a mug's, in 40 attempts)
         item = prepare_input(part, config.model_copy(update={"vertices": 1500, "fast_remesh": True}))
     except RuntimeError:  # then the crop as it is
         item = prepare_input(part, config.model_copy(update={"vertices": None}))
-    return Side(item, cKDTree(simple.vertices).query(part.vertices)[1], open_area_fraction(part))
+    return Side(item, cKDTree(simple.vertices).query(part.vertices)[1])
 
 
 ORACLE = "group mask"  # full-to-partial only: a mask from the labels, what a better estimate could give

@@ -371,7 +371,7 @@ def _train_on_ranks(data, instances, categories, config, ranks, run_training):
     if ranks.main:
         with counter_progress("preparing data") as report:
             dataset = load(lambda s: report(f"generating {s}"))
-    ranks.broadcast(None)  # the others wait for rank 0's data
+    ranks.barrier()  # the others wait for rank 0's data
     if not ranks.main:
         dataset = load()
     with Progress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),

@@ -11,12 +11,16 @@ import numpy as np
 from demo2robot.geometry.mesh import Mesh
 
 
+def boundary_edges(faces: np.ndarray) -> np.ndarray:
+    """(b, 2) the edges used by one face only, each directed as in its face."""
+    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    _, inverse, counts = np.unique(np.sort(e, axis=1), axis=0, return_inverse=True, return_counts=True)
+    return e[counts[inverse.reshape(-1)] == 1]
+
+
 def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
     """Closed loops of edges used by one face only, as vertex index sequences in face order."""
-    e = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    key = np.sort(e, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    boundary = e[counts[inverse.reshape(-1)] == 1]
+    boundary = boundary_edges(faces)
     nxt: dict[int, int] = {}
     for a, b in boundary:
         nxt.setdefault(int(a), int(b))  # on a manifold boundary each vertex starts one edge
@@ -100,10 +104,7 @@ def open_area_fraction(mesh: Mesh) -> float:
 
     from demo2robot.geometry.mesh import face_areas
 
-    f = mesh.faces
-    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
-    _, inverse, counts = np.unique(np.sort(e, axis=1), axis=0, return_inverse=True, return_counts=True)
-    rim = e[counts[inverse.reshape(-1)] == 1]
+    rim = boundary_edges(mesh.faces)
     if not len(rim):
         return 0.0
     n = mesh.n_vertices
@@ -111,4 +112,4 @@ def open_area_fraction(mesh: Mesh) -> float:
     vector = np.zeros((hole.max() + 1, 3))
     np.add.at(vector, hole[rim[:, 0]], 0.5 * np.cross(mesh.vertices[rim[:, 0]], mesh.vertices[rim[:, 1]]))
     holes = float(np.linalg.norm(vector, axis=1).sum())
-    return holes / (float(face_areas(mesh.vertices, f).sum()) + holes)
+    return holes / (float(face_areas(mesh.vertices, mesh.faces).sum()) + holes)

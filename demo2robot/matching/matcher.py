@@ -166,7 +166,9 @@ def match_inputs_at_sizes(
     """`match_inputs` at several ZoomOut sizes (None: no ZoomOut): one fit, one ZoomOut run to the
     largest size; each result is the one `match_inputs` gives with `zoomout` set to its size."""
     timings = {} if timings is None else timings
-    opened = (open_area_fraction(src.prepared.mesh), open_area_fraction(tgt.prepared.mesh))
+    # measured only when it can change the solver: off (the default) needs no boundary scan per pair
+    opened = (0.0, 0.0) if config.partial.mode == "off" else \
+        (open_area_fraction(src.prepared.mesh), open_area_fraction(tgt.prepared.mesh))
     partial = decide(*opened, config.partial)
     with _timed(timings, "fmap", report):
         if any(partial):

@@ -9,6 +9,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from demo2robot.matching.partial import Mode as PartialMode
 from demo2robot.recipes.success import Criterion, PhysicsOptions
 
 
@@ -67,7 +68,7 @@ class MatchOptions(BaseModel):
     # onto a right one maps its outer side onto the right one's inner side). Off by default: at 1e-5
     # (chosen on validation pairs) it lost 2 of 30 keypoints on the validation task scenes (RESULTS.md)
     orientation: float = Field(0.0, ge=0, description="weight of the orientation-preserving term (0: off)")
-    partial: Literal["off", "auto", "on"] = Field("off", description="partial functional maps for one-sided scans "
+    partial: PartialMode = Field("off", description="partial functional maps for one-sided scans "
                                                   "(matching/partial.py; auto: from the meshes' open area)")
     transfer_radius: float = Field(0.01, ge=0, description="m: a keypoint moves as the medoid of this patch's image")
     # 0.9: a margin, so that a near tie (0.0324 vs 0.0323) keeps the primary map; chosen on validation

@@ -54,13 +54,10 @@ class Ranks:
         dist.all_reduce(t)
         return t.tolist()
 
-    def broadcast(self, value: T) -> T:
-        """Rank 0's value on every rank."""
-        if not self.distributed:
-            return value
-        box = [value]
-        dist.broadcast_object_list(box, src=0)
-        return box[0]
+    def barrier(self) -> None:
+        """Every rank waits here for the others."""
+        if self.distributed:
+            dist.barrier()
 
 
 def pick_device(choice: str, local_rank: int = 0) -> torch.device:
