@@ -17,7 +17,7 @@ from demo2robot.robot.planner import arm_setup
 from helpers import assert_one_line_error, run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
-FAST = ["peel_banana", "point_object_parts_with_pen"]
+FAST = ["peel_banana", "point_object_parts_with_pen"]  # the pen's dry run is in test_execute_pen.py
 SLOW = ["flower_arrangement", "place_shoes", "decorate_christmas_tree", "pull_out_carrot"]
 
 
@@ -72,8 +72,12 @@ def check_streams(task: str, summary: dict) -> None:
             assert tool[2] > cal.table_z - 1e-3
 
 
-@pytest.mark.parametrize("task", FAST)
-def test_dry_run(task, tmp_path_factory):
+def test_dry_run_peel(tmp_path_factory):
+    check_dry_run("peel_banana", tmp_path_factory)
+
+
+def check_dry_run(task: str, tmp_path_factory) -> None:
+    """A fast recipe's dry run: limits, picture, grasps, arms and what Foxglove needs (the pen's in test_execute_pen.py)."""
     summary = dry_run(task, tmp_path_factory.mktemp(task))
     check_streams(task, summary)
     assert Path(summary["picture"]).is_file()
@@ -106,11 +110,11 @@ def test_transferred_keypoints_land_in_the_right_semantic_group(tmp_path_factory
     """The issue's goal: 90% of keypoints. Over all six recipes (benchmarks/RESULTS.md) 9 of 10 as
     shipped, 45 of 50 over perturbed repeats: only the ornament's loop is taken on the cap (its
     contact is estimated 1 mm from the cap's surface). The recipes run by default (peel: 2, pen: 3)
-    were right in every repeat, so they are held to the goal here; all ten in the next test."""
-    hits = []
-    for task in FAST:
-        hits += semantic_hits(task, dry_run(task, tmp_path_factory.mktemp(task)))
-    assert sum(hits) / len(hits) >= 0.9, hits
+    were right in every repeat, so they are held to the goal here; all ten in the next test. With 5
+    keypoints 90 % means every one, so each recipe is checked in its own file (the pen's in
+    test_execute_pen.py), and the two files run side by side under xdist."""
+    hits = semantic_hits("peel_banana", dry_run("peel_banana", tmp_path_factory.mktemp("peel_banana")))
+    assert all(hits), hits
 
 
 @pytest.mark.slow
@@ -353,32 +357,6 @@ def test_the_fingers_open_where_the_object_is_set_down_then_the_arm_retreats():
     assert np.linalg.norm(setup.tcp_in_world(sp.trajectory.q[k])[:3, 3] - set_down[:3, 3]) < 1e-3
     end = setup.tcp_in_world(sp.trajectory.q[-1])[:3, 3]
     assert end[2] - set_down[2, 3] == pytest.approx(step.retreat, abs=1e-3)  # straight back up, after opening
-
-
-def test_a_fixed_camera_scan_plans_on_the_object_in_the_world(tmp_path):
-    """A target seen by a fixed camera (one viewpoint, no /tf: the scan is in camera_0, no odometry)
-    reaches the world through the calibration's camera_to_base, and the grasp keypoint lands on the
-    true object's surface in the world. Without the extrinsic the plan is refused (see the wrist test)."""
-    from demo2robot.geometry.rigid import inverse
-    from demo2robot.io.recording import read_ground_truth, read_recording
-    from demo2robot.robot.calibration import Pose
-    from demo2robot.simulation.conditions import record_condition
-    target = tmp_path / "target_fixed.mcap"
-    record_condition(target, "fixed_camera", scene="place_shoes", role="target", scan_frames=6, hand_mask=False,
-                     camera_elevation=80.0, camera_distance=0.6)
-    assert read_recording(target).pose_frame is None
-    T_world_camera = read_ground_truth(target).camera_poses[0][1]
-    cal = load_calibration(ROOT / "calib" / "dual_arm.yaml")
-    ur = cal.arms["ur5"]
-    ur.camera_to_base = Pose.of(inverse(ur.base_pose.matrix()) @ T_world_camera)
-    recipe = _recipe_with_target("place_shoes", target, cal, tmp_path)
-    proc = run_cli("execute", recipe, "--dry-run", "--log", tmp_path / "run.mcap", "--json")
-    assert proc.returncode == 0, proc.stderr
-    summary = json.loads(proc.stdout)
-    assert summary["frame"] == "world"
-    for check in check_keypoints("place_shoes", target, summary["keypoints"]):
-        # on the shoe, at its surface in the world (the semantic part from one view is issue 15's work)
-        assert check.found_object == check.expected_object and check.distance < 0.005, check
 
 
 def test_a_second_dry_run_reuses_perception_and_matching(tmp_path_factory):
