@@ -151,8 +151,9 @@ def match(
                                "for big fused scans; see the README)"),
     p2p: str = typer.Option("nn", metavar="nn|argmax|hungarian", help="point map from the functional map"),
     zoomout: int = typer.Option(50, metavar="K", help="refine the functional map with ZoomOut up to this many eigenfunctions (0 = off)"),
-    orientation: float = typer.Option(0.0, metavar="W", help="weight of the orientation-preserving term (tells left from "
-                                      "right; assumes the same handedness; 0 = off)"),
+    orientation: Optional[float] = typer.Option(None, metavar="W", help="weight of the orientation-preserving term (tells left from "
+                                                "right; assumes the same handedness; 0 = off) \\[default: 0; 1e-4 where auto "
+                                                "features meet an untextured mesh]"),
     partial: str = typer.Option("off", metavar="off|auto|on", help="partial functional maps for one-sided scans: auto "
                                 "when a mesh's open area says so (see the README)"),
     picture: Optional[Path] = typer.Option(None, metavar="PNG", help="also write a correspondence picture (.png)"),
@@ -171,7 +172,7 @@ def match(
         raise InputError(None, f"--remesh must be paper or fast (got '{remesh}')")
     if vertices and vertices < 50:
         raise InputError(None, f"--vertices must be 0 or at least 50 (got {vertices})")
-    if orientation < 0:
+    if orientation is not None and orientation < 0:
         raise InputError(None, f"--orientation must be at least 0 (got {orientation})")
     if partial not in ("off", "auto", "on"):
         raise InputError(None, f"--partial must be off, auto or on (got '{partial}')")
@@ -181,7 +182,7 @@ def match(
     fc = feature_config(features, weights, checkpoint, no_refiner, upsample, views, resolution, dinov2_size,
                         geometric_weight)
     config = MatchConfig(vertices=vertices or None, features=fc, p2p=p2p, zoomout=zoomout or None,
-                         fast_remesh=remesh == "fast", fmap=FmapConfig(orientation=orientation),
+                         fast_remesh=remesh == "fast", fmap=FmapConfig(orientation=orientation or 0.0),
                          partial=PartialConfig(mode=partial))
 
     t0 = time.perf_counter()
@@ -189,7 +190,7 @@ def match(
     source_kp = load_keypoints(keypoints, src_mesh) if keypoints else None
     load_time = time.perf_counter() - t0
     with stage_progress(not as_json, 8) as report:
-        result = match_meshes(src_mesh, tgt_mesh, config, report)
+        result = match_meshes(src_mesh, tgt_mesh, config, report, keep_fit=orientation is not None)
     Correspondence(result.target_to_source, result.source_to_target, result.C, result.features.model_dump_json()).save(out)
     if picture is not None:
         from demo2robot.viz.correspondence import render_correspondence
@@ -199,7 +200,7 @@ def match(
         "output": str(out),
         **_match_summary(result, src_mesh, tgt_mesh, load_time),
         "fmap": {"k": int(result.C.shape[0]), "iterations": result.fmap.iterations, "converged": result.fmap.converged,
-                 "orientation": orientation, "terms": {k: round(v, 8) for k, v in result.fmap.terms.items()}},
+                 "k_fit": result.fit.k, "orientation": result.fit.orientation, "terms": {k: round(v, 8) for k, v in result.fmap.terms.items()}},
         "overlap": result.overlap.summary(),
     }
     if source_kp is not None:

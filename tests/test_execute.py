@@ -158,7 +158,7 @@ def test_bad_recipes_fail_cleanly(tmp_path):
 
 
 def test_unreachable_waypoint_refuses_the_plan(tmp_path):
-    # peel_banana: its demo, scan and matching are in the stage cache from test_dry_run (100 s otherwise)
+    # peel_banana: its demo, scan and matching are in the stage cache from test_dry_run_peel (100 s otherwise)
     far = _recipe(tmp_path, lambda d: d["steps"][0].update(moves=[{"offset": [0.0, 1.5, 0.3]}]), "peel_banana")
     log = tmp_path / "run.mcap"
     proc = run_cli("execute", far, "--dry-run", "--log", log)

@@ -3,11 +3,13 @@
 import numpy as np
 import pytest
 import trimesh
+from scipy.spatial import cKDTree
 
 from demo2robot.datasets.synthetic.categories import CATEGORIES
 from demo2robot.datasets.synthetic.generate import make_instance
 from demo2robot.matching.local_quality import local_distortion, medoid, patch_transfer
 from demo2robot.matching.matcher import MatchConfig, prepare_input, with_features
+from conftest import random_rotation
 
 
 def _bar():
@@ -131,3 +133,15 @@ def test_consensus_transfer_outvotes_one_bad_map():
     assert np.linalg.norm(v[consensus_transfer(votes, mesh, mesh, contact, 0.2)] - v[k]) < 0.2
     alone = CandidateMap(wrong, [])
     assert np.linalg.norm(v[consensus_transfer(alone, mesh, mesh, contact, 0.2)] - v[k]) > 1.0
+
+
+def test_orientation_kept_tells_a_map_from_its_mirror_image(unit_sphere):
+    from demo2robot.matching.local_quality import orientation_kept
+    v, f = unit_sphere
+    identity = np.arange(len(v))
+    mirror = cKDTree(v).query(v * [-1.0, 1.0, 1.0])[1]  # the sphere's reflection through x = 0
+    turned = cKDTree(v).query(v @ random_rotation(3).T)[1]  # a rotation keeps orientation
+    assert orientation_kept(v, f, f, identity) == pytest.approx(1.0)
+    assert orientation_kept(v, f, f, mirror) < 0.05
+    assert orientation_kept(v, f, f, turned) > 0.95
+    assert orientation_kept(v, f, f, np.zeros(len(v), np.int64)) == 0.5  # every triangle squashed: no evidence

@@ -9,6 +9,7 @@ import torch
 from demo2robot.datasets.synthetic.categories import CATEGORIES
 from demo2robot.datasets.synthetic.generate import make_instance, write_obj
 from demo2robot.io.meshes import load_mesh
+from demo2robot.matching.matcher import MatchConfig
 from test_cli import run_cli
 
 LEARNED_STAGES = {"load", "remesh", "operators", "render", "backbone", "lift", "refine", "fmap", "p2p", "total"}
@@ -125,9 +126,13 @@ def test_auto_on_an_untextured_pair_takes_geometric_features_and_says_so(mugs, t
     for a, b in ((plain, plain), (mugs[0], plain)):
         s, stderr = _match_json(a, b, "--out", tmp_path / "m.npz", "--vertices", 300)
         assert s["features"]["kind"] == "geometric" and s["features"]["backbone"] is None
+        assert s["features"]["auto_untextured"] is True  # and the fit for such pairs (matcher.untextured_fit)
+        assert s["fmap"]["orientation"] == 1e-4 and s["fmap"]["terms"]["orientation"] > 0
         (warning,) = s["features"]["warnings"]
         assert "plain: no texture or vertex colours" in warning and "geometric features" in warning
         assert warning in stderr
+    s, _ = _match_json(plain, plain, "--out", tmp_path / "m.npz", "--vertices", 300, "--orientation", "0")
+    assert s["fmap"]["orientation"] == 0 and "orientation" not in s["fmap"]["terms"]  # the user's, 0 too, is kept
     # a backbone the user names is kept: it renders the plain mesh grey, and the log says so
     s, stderr = _match_json(mugs[0], plain, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour")
     assert s["features"]["kind"] == "colour"
@@ -146,6 +151,31 @@ def test_candidate_maps_match_an_untextured_target_with_geometric_features():
     maps = candidate_maps({}, "a", mug, "b", Mesh(m.vertices, m.faces, name="plain"), options)
     assert list(maps) == ["geometric"]  # auto and its geometric alternative are one candidate
     assert maps["geometric"].result.features.kind == "geometric"
+    # execute keeps the paper's fit even here: the orientation term lost task keypoints on the
+    # validation task scenes and maps a left shoe's outside onto a right shoe's inside (recipe schema)
+    assert maps["geometric"].result.fit.orientation == 0
+
+
+def test_untextured_pairs_get_the_orientation_aware_fit_and_textured_ones_the_papers():
+    from demo2robot.datasets.samples import blob_creature
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.matching.fmap import FmapConfig
+    from demo2robot.matching.matcher import UNTEXTURED_FIT, for_appearance
+
+    mug = make_instance(CATEGORIES["mug"], 0).color_mesh
+    m = blob_creature(1, subdivisions=3).mesh
+    plain = Mesh(m.vertices, m.faces, name="plain")
+    config, warning = for_appearance(MatchConfig(), [mug, plain])
+    assert warning and config.features.kind == "geometric"
+    assert config.fmap.k == UNTEXTURED_FIT["k"] and config.fmap.orientation == UNTEXTURED_FIT["orientation"]
+    assert config.fmap.entropy == MatchConfig().fmap.entropy  # the paper's terms stay
+    own = MatchConfig(fmap=FmapConfig(orientation=0.0))
+    assert for_appearance(own, [plain, plain], keep_fit=True)[0].fmap == own.fmap  # `match --orientation 0`
+    partial = MatchConfig(partial={"mode": "on"})  # the partial solver has no orientation term: the paper's fit
+    assert for_appearance(partial, [plain, plain])[0].fmap == partial.fmap
+    assert for_appearance(MatchConfig(), [mug, mug]) == (MatchConfig(), None)
+    named = MatchConfig(features="geometric")  # features the user names: no switch, the paper's fit
+    assert for_appearance(named, [plain, plain]) == (named, None)
 
 
 def test_color_transfer_writes_a_coloured_simplified_target(mugs, tmp_path):

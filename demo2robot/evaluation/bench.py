@@ -15,7 +15,7 @@ Category scores average their pairs; "all" and "held_out" average categories.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
@@ -161,15 +161,22 @@ class _Prepared:
         self.seconds: dict[str, float] = {}
 
     def key(self, features: FeatureConfig | None) -> str:
-        return (features or self.config.features).model_dump_json()
+        # the run's `auto` taken as HKS/WKS: the rows on the run's own features get the fit `match` uses
+        # for such pairs (methods.demo2robot_method); a row naming HKS/WKS itself keeps the paper's
+        own = "#auto-untextured" if features is None and self.warnings else ""
+        return (features or self.config.features).model_dump_json() + own
 
     def get(self, features: FeatureConfig | None, mesh_key: str, load) -> MatchInput:
+        untextured = features is None and bool(self.warnings)
         fkey = self.key(features)
         if (fkey, mesh_key) not in self.cache:
             t0 = time.perf_counter()
             config = self.config if features is None else self.config.model_copy(update={"features": features})
             geometry, appearance = load()
-            self.cache[fkey, mesh_key] = prepare_input(geometry, config, appearance=appearance)
+            item = prepare_input(geometry, config, appearance=appearance)
+            if untextured:
+                item = replace(item, used=item.used.model_copy(update={"auto_untextured": True}))
+            self.cache[fkey, mesh_key] = item
             self.seconds[fkey] = self.seconds.get(fkey, 0.0) + time.perf_counter() - t0
         return self.cache[fkey, mesh_key]
 

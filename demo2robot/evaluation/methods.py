@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from demo2robot.features.config import GEOMETRIC_KINDS, MIXED_GEOMETRIC_WEIGHT, FeatureConfig
-from demo2robot.matching.matcher import MatchConfig, MatchInput, lift_map, match_inputs
+from demo2robot.matching.matcher import MatchConfig, MatchInput, lift_map, match_inputs, untextured_fit
 
 Method = Callable[[MatchInput, MatchInput], np.ndarray]
 # Checkpoints the ablations need beside the shipped one, with the command that makes each
@@ -35,7 +35,12 @@ class BenchMethod:
 
 
 def demo2robot_method(config: MatchConfig) -> Method:
-    return lambda src, tgt: match_inputs(src, tgt, config).target_to_source
+    def run(src: MatchInput, tgt: MatchInput) -> np.ndarray:
+        fit = config
+        if src.used.auto_untextured:  # the bench took `auto` on untextured meshes as HKS/WKS: match's fit for them
+            fit = config.model_copy(update={"fmap": untextured_fit(config.fmap)})
+        return match_inputs(src, tgt, fit).target_to_source
+    return run
 
 
 def feature_nn(src: MatchInput, tgt: MatchInput) -> np.ndarray:

@@ -43,6 +43,8 @@ class FeaturesUsed(BaseModel):
     views: int | None = None
     resolution: int | None = None
     warnings: list[str] = []  # also logged: what a user should know about this choice
+    # `auto` taken as HKS/WKS because a mesh has no appearance: such pairs get matcher.untextured_fit
+    auto_untextured: bool = False
 
 
 @dataclass
@@ -109,7 +111,8 @@ def auto_for_appearance(config: FeatureConfig, meshes) -> tuple[FeatureConfig, s
 
     A rendering backbone then sees shading only, and both meshes of a pair must carry the same
     features; issue 15 measured the colour default at 2.14x pyFM's error on untextured shapes, HKS/WKS
-    in the same solver at 1.48x. Any other kind the user names is kept as asked."""
+    in the same solver at 1.48x. Any other kind the user names is kept as asked. The fit for such
+    pairs is matcher.untextured_fit (matcher.for_appearance applies both)."""
     if config.kind != "auto":
         return config, None
     bare = [m.name or "a mesh" for m in meshes if not m.has_appearance]

@@ -43,6 +43,26 @@ def map_agreement(target_vertices: np.ndarray, primary: np.ndarray, other: np.nd
     return float(np.mean(d < tolerance * size))
 
 
+def orientation_kept(source_vertices: np.ndarray, source_faces: np.ndarray, target_faces: np.ndarray,
+                     target_to_source: np.ndarray) -> float:
+    """Share of the images of target triangles on the source (weighted by image area) whose corners
+    keep their turning order about the source's normals. About 1 for a direct map, about 0 for a
+    mirror-image one: the left/right flip that intrinsic descriptors cannot see, since the mirror
+    image of a map is as isometric as the map. Both meshes' faces must be consistently oriented the
+    same way (both outward or both inward), or a right map reads as a mirror image."""
+    from demo2robot.geometry.gradients import vertex_normals
+
+    normals = vertex_normals(source_vertices, source_faces)
+    a, b, c = (target_to_source[target_faces[:, i]] for i in range(3))
+    image = np.cross(source_vertices[b] - source_vertices[a], source_vertices[c] - source_vertices[a])
+    area = np.linalg.norm(image, axis=1)
+    whole = (a != b) & (b != c) & (a != c) & (area > 0)  # triangles squashed to an edge or a point say nothing
+    if not whole.any():
+        return 0.5
+    kept = np.einsum("ij,ij->i", image, normals[a] + normals[b] + normals[c]) > 0
+    return float(area[whole & kept].sum() / area[whole].sum())
+
+
 def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreement: dict[str, float] | None = None,
                min_agreement: float = 0.0) -> str:
     """The first (primary) key of `distortion`, unless another one, agreeing with the primary on at least

@@ -62,6 +62,7 @@ class MatchResult:
     features: FeaturesUsed
     timings: dict[str, float] = field(default_factory=dict)
     overlap: Overlap | None = None  # full or partial matching, and the masks
+    fit: FmapConfig | None = None  # the functional-map settings used (the untextured fit may differ from the config's)
 
 
 @contextmanager
@@ -125,22 +126,48 @@ def _with_extractor(item: MatchInput, mesh: Mesh, extractor, timed, appearance: 
     return replace(item, features=features, used=extractor.used)
 
 
+# The fit for untextured shapes (`auto` taken as HKS/WKS): the paper's k = 10 with Ren et al.'s
+# orientation term, which tells a map from its mirror image (intrinsic descriptors cannot: a body's
+# left/right flip is as isometric as the truth). Chosen on the articulated validation bodies
+# (benchmarks/bench_untextured.py --seed 100, benchmarks/RESULTS.md). Textured pairs keep the
+# paper's energy; so does `execute` (contact_transfer.py), where the term lost task keypoints.
+UNTEXTURED_FIT: dict[str, float] = {"k": 10, "orientation": 1e-4}
+
+
+def untextured_fit(fmap: FmapConfig) -> FmapConfig:
+    return fmap.model_copy(update=UNTEXTURED_FIT)
+
+
+def for_appearance(config: MatchConfig, meshes: list[Mesh], keep_fit: bool = False) -> tuple[MatchConfig, str | None]:
+    """(config, warning): `auto` features for what the meshes carry (auto_for_appearance) and, when
+    that took HKS/WKS, the untextured fit, unless the caller fixed the fit (`keep_fit`: `match
+    --orientation W` given, 0 included) or partial matching may run (its solver has no orientation term)."""
+    features, warning = auto_for_appearance(config.features, meshes)
+    if warning is None:
+        return config, None
+    update: dict = {"features": features}
+    if not keep_fit and config.partial.mode == "off":
+        update["fmap"] = untextured_fit(config.fmap)
+    return config.model_copy(update=update), warning
+
+
 def match_meshes(
     source: Mesh,
     target: Mesh,
     config: MatchConfig | None = None,
     report: Callable[[str], None] | None = None,
+    keep_fit: bool = False,
 ) -> MatchResult:
-    """Dense correspondence between two input meshes, returned on their own vertices."""
-    config = config or MatchConfig()
-    features, warning = auto_for_appearance(config.features, [source, target])
-    config = config.model_copy(update={"features": features})
+    """Dense correspondence between two input meshes, returned on their own vertices. `keep_fit`:
+    the config's fit even where `auto` meets an untextured mesh (for_appearance)."""
+    config, warning = for_appearance(config or MatchConfig(), [source, target], keep_fit)
     timings: dict[str, float] = {}
     src = prepare_input(source, config, timings, report)
     tgt = prepare_input(target, config, timings, report)
     result = match_inputs(src, tgt, config, timings, report)
     if warning:
-        result.features = result.features.model_copy(update={"warnings": [*result.features.warnings, warning]})
+        result.features = result.features.model_copy(update={"warnings": [*result.features.warnings, warning],
+                                                             "auto_untextured": True})
     return result
 
 
@@ -196,7 +223,7 @@ def match_inputs_at_sizes(
             out[size] = (C, t2s, s2t, lift_map(t2s, src.prepared, tgt.prepared), lift_map(s2t, tgt.prepared, src.prepared))
     timings["total"] = sum(timings.get(s, 0.0) for s in STAGES)
     return {size: MatchResult(target_to_source, source_to_target, t2s, s2t, C, result, src.prepared, tgt.prepared,
-                              src.used, dict(timings), overlap)
+                              src.used, dict(timings), overlap, config.fmap)
             for size, (C, t2s, s2t, target_to_source, source_to_target) in out.items()}
 
 
