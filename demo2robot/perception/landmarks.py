@@ -79,7 +79,10 @@ class MediapipeLandmarks:
         return out
 
     def close(self) -> None:
-        self._hands.close()
+        # the graph's threads log from C++ too (a suite run once showed a stray "INFO: " glued to the
+        # next progress line after the detection loop): closing joins them, so do it silenced as well
+        with quiet_native_stderr():
+            self._hands.close()
 
 
 def load_mediapipe() -> tuple[MediapipeLandmarks | None, str]:
