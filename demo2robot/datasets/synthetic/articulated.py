@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from demo2robot.datasets.synthetic.generate import random_pose
 from demo2robot.datasets.synthetic.sdf import ImplicitShape, Tube, segment
@@ -110,15 +111,6 @@ def _frame(axis: np.ndarray) -> np.ndarray:
     return np.stack([a, e1, np.cross(a, e1)], axis=1)
 
 
-def _rotation(axis_angle: np.ndarray) -> np.ndarray:
-    angle = float(np.linalg.norm(axis_angle))
-    if angle < 1e-12:
-        return np.eye(3)
-    k = axis_angle / angle
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K
-
-
 def _segment_distance(points: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ab = b - a
     u = np.clip((points - a) @ ab / (ab @ ab), 0.0, 1.0)
@@ -199,10 +191,10 @@ def skin(body: RestBody, pose: np.ndarray, proportions: Proportions) -> np.ndarr
         R = _frame(b.tail - b.head)
         S = np.diag([proportions.length[b.group], proportions.thickness[b.group], proportions.thickness[b.group]])
         if b.parent < 0:
-            G[i], H[i] = _rotation(pose[i]), b.head.copy()
+            G[i], H[i] = Rotation.from_rotvec(pose[i]).as_matrix(), b.head.copy()
         else:
             p = body.bones[b.parent]
-            G[i] = G[b.parent] @ _rotation(pose[i])
+            G[i] = G[b.parent] @ Rotation.from_rotvec(pose[i]).as_matrix()
             H[i] = H[b.parent] + A[b.parent] @ (b.head - p.head)
         A[i] = G[i] @ R @ S @ R.T
     out = np.zeros_like(body.mesh.vertices)
