@@ -76,6 +76,23 @@ def test_dry_run_peel(tmp_path_factory):
     check_dry_run("peel_banana", tmp_path_factory)
 
 
+def test_the_peel_recipe_in_physics_holds_the_banana_in_the_a1_while_the_ur5_pulls(tmp_path):
+    """Issue 14's test, here beside the peel dry run: it reuses that run's cached demo, scan and match."""
+    from test_foxglove import foxglove_problems
+    log = tmp_path / "physics.mcap"
+    proc = run_cli("execute", ROOT / "recipes" / "peel_banana.yaml", "--sim", "physics", "--log", log, "--json")
+    assert proc.returncode in (0, 3), proc.stderr  # 3: a criterion failed (reported, not an error)
+    physics = json.loads(proc.stdout)["physics"]
+    assert physics["objects"] == "ground truth" and physics["aborted"] is None
+    held = next(c for c in physics["criteria"] if c["criterion"].startswith("held_by"))
+    assert held["ok"] is True, held
+    ur5 = [g for g in physics["gripper"] if g["arm"] == "ur5" and g["step"] == "peel"]
+    assert ur5 and ur5[0]["holding"] is not None  # the UR5 closed on the banana while the A1 held it
+    assert physics["realtime_factor"] > 1
+    assert foxglove_problems(log) == []
+    assert read_json_topic(log, "/physics/success")[0][1]["criteria"]
+
+
 def check_dry_run(task: str, tmp_path_factory) -> None:
     """A fast recipe's dry run: limits, picture, grasps, arms and what Foxglove needs (the pen's in test_execute_pen.py)."""
     summary = dry_run(task, tmp_path_factory.mktemp(task))

@@ -145,26 +145,6 @@ def test_a_success_block_naming_what_the_run_lacks_is_a_one_line_error(tmp_path,
     assert not (tmp_path / "x.mcap").exists()
 
 
-def test_the_peel_recipe_in_physics_holds_the_banana_in_the_a1_while_the_ur5_pulls(tmp_path):
-    import json
-
-    from helpers import run_cli
-    from test_foxglove import foxglove_problems
-    log = tmp_path / "physics.mcap"
-    proc = run_cli("execute", ROOT / "recipes" / "peel_banana.yaml", "--sim", "physics", "--log", log, "--json")
-    assert proc.returncode in (0, 3), proc.stderr  # 3: a criterion failed (reported, not an error)
-    physics = json.loads(proc.stdout)["physics"]
-    assert physics["objects"] == "ground truth" and physics["aborted"] is None
-    held = next(c for c in physics["criteria"] if c["criterion"].startswith("held_by"))
-    assert held["ok"] is True, held
-    ur5 = [g for g in physics["gripper"] if g["arm"] == "ur5" and g["step"] == "peel"]
-    assert ur5 and ur5[0]["holding"] is not None  # the UR5 closed on the banana while the A1 held it
-    assert physics["realtime_factor"] > 1
-    assert foxglove_problems(log) == []
-    from demo2robot.io.recording import read_json_topic
-    assert read_json_topic(log, "/physics/success")[0][1]["criteria"]
-
-
 def test_a_synthetic_target_lies_as_physics_leaves_it():
     """A banana placed on its curve rolls onto its side when let go; the target scenes lay it there."""
     from demo2robot.simulation.scene import build_object
