@@ -11,7 +11,8 @@ Validation scenes are bench seeds 100+ (`--seed 100`), the scored ones the task 
 seeds (0: the figures in RESULTS): choose on the first, score the second once. `--remesh fast,paper`
 matches every trial with each remeshing search (match.remesh, issue 15 item 10) on the same scene
 and perception, one row per search; `--orientation 0,1e-5` likewise with each weight of the
-orientation-preserving term (match.orientation, issue 15 item 6).
+orientation-preserving term (match.orientation, issue 15 item 6), and `--fmap-norm auto,column` with
+each feature scale (match.fmap_norm, issue 15 item 2).
 
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only "R,A;1,0.25"  # score
@@ -44,7 +45,7 @@ AGREEMENTS = (0.0, 0.1, 0.25, 0.5)
 
 
 def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates, remeshes=("fast",),
-               orientations=(0.0,)) -> list[dict]:
+               orientations=(0.0,), norms=("column",)) -> list[dict]:
     """One row per recipe step of the trial, remeshing search and orientation weight: hit (right object
     and group) under each gate."""
     recipe = load_recipe(ROOT / "recipes" / f"{task}.yaml")
@@ -55,8 +56,8 @@ def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates, remeshes=
     config = PerceptionConfig()
     demo, scan = demo_stage(recipe, config), scan_stage(recipe, cal, config)
     rows = []
-    for remesh, orientation in itertools.product(remeshes, orientations):
-        match = recipe.match.model_copy(update={"remesh": remesh, "orientation": orientation})
+    for remesh, orientation, norm in itertools.product(remeshes, orientations, norms):
+        match = recipe.match.model_copy(update={"remesh": remesh, "orientation": orientation, "fmap_norm": norm})
         rows += _step_hits(recipe.model_copy(update={"match": match}), task, trial, demo, scan, target, gates)
     target.unlink(missing_ok=True)
     return rows
@@ -69,7 +70,7 @@ def _step_hits(recipe, task: str, trial: int, demo, scan, target: Path, gates) -
             continue  # a contact the task's ground truth does not name
         contact, template, _, mesh, candidates = matched_step(recipe, demo, scan, step, maps, prepared)
         row = {"task": task, "trial": trial, "step": step.name, "remesh": recipe.match.remesh,
-               "orientation": recipe.match.orientation, "hits": {}}
+               "orientation": recipe.match.orientation, "fmap_norm": recipe.match.fmap_norm, "hits": {}}
         for ratio, agreement in gates:
             options = recipe.match.model_copy(update={"switch_ratio": ratio, "min_agreement": agreement})
             choice = transfer_contact(candidates, template, mesh, contact, options)
@@ -103,8 +104,11 @@ def main() -> None:
     ap.add_argument("--only", default=None, help="R,A[;R,A...]: score only these gates (switch_ratio, min_agreement)")
     ap.add_argument("--remesh", default="fast", help="remeshing searches to match with, comma list (fast, paper)")
     ap.add_argument("--orientation", default="0", help="orientation-term weights to match with, comma list")
+    ap.add_argument("--fmap-norm", default="column", help="feature scales to match with, comma list (column: the "
+                    "recipes' default; auto: match's; vertex)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
+    norms = tuple(args.fmap_norm.split(","))
     remeshes = tuple(args.remesh.split(","))
     orientations = tuple(float(w) for w in args.orientation.split(","))
     gates = ([tuple(float(x) for x in g.split(",")) for g in args.only.split(";")] if args.only
@@ -116,11 +120,12 @@ def main() -> None:
         for task in tasks:
             for k in range(args.trials):
                 bar.update(job, description=f"{task} trial {k + 1}/{args.trials}")
-                rows += trial_hits(task, k, args.seed, Path(tmp), gates, remeshes, orientations)
+                rows += trial_hits(task, k, args.seed, Path(tmp), gates, remeshes, orientations, norms)
                 bar.advance(job)
-    for remesh, w in itertools.product(remeshes, orientations):
-        report([r for r in rows if r["remesh"] == remesh and r["orientation"] == w], f"seed {args.seed}, {args.trials} "
-               f"trials x {len(tasks)} tasks, remesh {remesh}, orientation {w:g}", time.perf_counter() - t0)
+    for remesh, w, norm in itertools.product(remeshes, orientations, norms):
+        report([r for r in rows if r["remesh"] == remesh and r["orientation"] == w and r["fmap_norm"] == norm],
+               f"seed {args.seed}, {args.trials} trials x {len(tasks)} tasks, remesh {remesh}, orientation {w:g}, "
+               f"fmap_norm {norm}", time.perf_counter() - t0)
     if args.json:
         args.json.write_text(json.dumps({"seed": args.seed, "trials": args.trials, "rows": rows}, indent=1))
 

@@ -17,12 +17,12 @@ import json
 import time
 from pathlib import Path
 
-from demo2robot.datasets.densecorr3d import DenseCorr3D
 from demo2robot.evaluation.bench import run_dataset
 from demo2robot.evaluation.methods import BenchMethod, demo2robot_method
 from demo2robot.features.config import FeatureConfig
 from demo2robot.matching.fmap import FmapConfig
 from demo2robot.matching.matcher import MatchConfig
+from splits import synthetic_split
 
 SYMMETRIC = ("shoe", "chair", "quadruped", "mug", "hammer")  # left/right parts, one mirror plane
 MIX = 0.99  # the learned + geometric weight chosen on validation (benchmarks/RESULTS.md)
@@ -38,15 +38,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = ap.parse_args()
 
-    if args.split == "val":
-        from demo2robot.training.data import synthetic_training_set
-        dataset = DenseCorr3D(synthetic_training_set(14).root)
-    else:  # the bench's suite: `demo2robot bench --suite synthetic` (seed 0, 8 instances, 6 held out)
-        from demo2robot.cli import synthetic_root
-        from demo2robot.datasets.synthetic.generate import generate_dataset
-        root = synthetic_root(0, 8, 6)
-        generate_dataset(root, None, 8, 6, 0, lambda s: None)
-        dataset = DenseCorr3D(root)
+    dataset = synthetic_split(args.split)
     features = {"geometric": FeatureConfig(kind="geometric"),
                 "plus-geometric": FeatureConfig(kind="colour", geometric_weight=MIX)}
     methods = {}

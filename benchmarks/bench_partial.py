@@ -27,12 +27,13 @@ import numpy as np
 from rich.progress import Progress
 from scipy.spatial import cKDTree
 
-from demo2robot.datasets.densecorr3d import DenseCorr3D, Instance
+from demo2robot.datasets.densecorr3d import Instance
 from demo2robot.evaluation.metrics import auc, distance_to_groups, semantic_errors
 from demo2robot.evaluation.partial_views import seen_part, side_directions
 from demo2robot.io.meshes import load_mesh
 from demo2robot.matching.matcher import MatchConfig, MatchInput, match_inputs, prepare_input
 from demo2robot.matching.partial import PartialConfig
+from splits import synthetic_split
 
 DEFAULT_CATEGORIES = "banana,mug,shoe,chair,hammer,quadruped"  # round, handled, mirror-symmetric, legged
 
@@ -93,15 +94,7 @@ def main() -> None:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
 
-    if args.split == "val":
-        from demo2robot.training.data import synthetic_training_set
-        dataset = DenseCorr3D(synthetic_training_set(14).root)
-    else:
-        from demo2robot.cli import synthetic_root
-        from demo2robot.datasets.synthetic.generate import generate_dataset
-        root = synthetic_root(0, 8, 6)
-        generate_dataset(root, None, 8, 6, 0, lambda s: None)
-        dataset = DenseCorr3D(root)
+    dataset = synthetic_split(args.split)
     by_cat = {c: v[:args.instances] for c, v in dataset.categories(args.split).items() if c in args.categories.split(",")}
     views = [int(v) for v in args.views.split(",")]
     base = MatchConfig()

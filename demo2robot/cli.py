@@ -200,7 +200,8 @@ def match(
         "output": str(out),
         **_match_summary(result, src_mesh, tgt_mesh, load_time),
         "fmap": {"k": int(result.C.shape[0]), "iterations": result.fmap.iterations, "converged": result.fmap.converged,
-                 "k_fit": result.fit.k, "orientation": result.fit.orientation, "terms": {k: round(v, 8) for k, v in result.fmap.terms.items()}},
+                 "k_fit": result.fit.k, "orientation": result.fit.orientation,
+                 "eigenvalues": result.fit.eigenvalues, "terms": {k: round(v, 8) for k, v in result.fmap.terms.items()}},
         "overlap": result.overlap.summary(),
     }
     if source_kp is not None:

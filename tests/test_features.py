@@ -169,7 +169,8 @@ def test_learned_plus_geometric_splits_the_descriptor_budget(two_tone_sphere):
     from demo2robot.features.config import FeatureConfig
     from demo2robot.matching.matcher import MatchConfig, prepare_input
     m = two_tone_sphere
-    learned = prepare_input(m, MatchConfig(vertices=None, features=FeatureConfig(kind="colour", refine=False))).features
+    learned = prepare_input(m, MatchConfig(vertices=None, features=FeatureConfig(kind="colour", refine=False,
+                                                                                 fmap_norm="column"))).features
     mixed = prepare_input(m, MatchConfig(vertices=None, features=FeatureConfig(kind="colour", refine=False,
                                                                                geometric_weight=0.6))).features
     d = learned.shape[1]
@@ -177,3 +178,30 @@ def test_learned_plus_geometric_splits_the_descriptor_budget(two_tone_sphere):
     np.testing.assert_allclose(mixed[:, :d], np.sqrt(0.4) * learned, atol=1e-9)
     # columns of unit area-norm, near-uniform vertex areas: plain squared norms show the split
     assert np.sum(mixed[:, d:] ** 2) / np.sum(mixed ** 2) == pytest.approx(0.6, abs=0.02)
+
+
+def test_learned_features_alone_take_the_papers_per_vertex_scale(two_tone_sphere):
+    """fmap_norm (issue 15 item 2): by default learned features alone get the paper's convention, every
+    vertex's feature vector unit length; the learned + geometric mix keeps the per-channel one it was
+    chosen under; vertex asked for the mix gives both blocks unit rows, so the whole row is unit length."""
+    from demo2robot.features.config import FeatureConfig
+    from demo2robot.matching.matcher import MatchConfig, prepare_input
+    m = two_tone_sphere
+
+    def features(**kw):
+        return prepare_input(m, MatchConfig(vertices=None, features=FeatureConfig(kind="colour", refine=False, **kw)))
+
+    default, column = features(), features(fmap_norm="column")
+    length = 1.0
+    np.testing.assert_allclose(np.linalg.norm(default.features, axis=1), length, rtol=1e-9)
+    np.testing.assert_allclose(default.features, features(fmap_norm="vertex").features)
+    mass = column.basis.mass
+    np.testing.assert_allclose(np.einsum("n,nd->d", mass, column.features ** 2), 32 / column.features.shape[1], rtol=1e-9)
+    rows = np.linalg.norm(column.features, axis=1)
+    assert rows.std() > 0.05 * rows.mean()  # per-channel scaling leaves the rows' lengths uneven
+    d = default.features.shape[1]
+    mixed = features(geometric_weight=0.6).features
+    np.testing.assert_allclose(mixed[:, :d], np.sqrt(0.4) * column.features, atol=1e-9)
+    mixed = features(fmap_norm="vertex", geometric_weight=0.6).features
+    np.testing.assert_allclose(np.linalg.norm(mixed, axis=1), length, rtol=1e-9)
+    np.testing.assert_allclose(mixed[:, :d], np.sqrt(0.4) * default.features, atol=1e-9)

@@ -193,3 +193,19 @@ def test_the_orientation_term_tells_a_shape_from_its_mirror_image():
                        orientation=(O_M, O_N))
     assert "orientation" in on.terms and "orientation" not in build_problem(
         bm, bn, geometric_features(bm), geometric_features(bn), FmapConfig(k=k)).terms
+
+
+def test_eigenvalues_over_the_largest_make_the_laplacian_term_blind_to_scale(self_pair):
+    """FmapConfig.eigenvalues max (the authors' code): each mesh's eigenvalues over its largest, so a
+    target twice the size (eigenvalues / 4) gives the same term; the sum convention compares the raw
+    eigenvalues and does not."""
+    from dataclasses import replace
+    bs, bt = self_pair["bs"], self_pair["bt"]
+    f, g = self_pair["f"], self_pair["g"]
+    bigger = replace(bt, evals=bt.evals / 4.0)
+    for eig, same in (("max", True), ("sum", False)):
+        cfg = FmapConfig(eigenvalues=eig)
+        a, b = (build_problem(bs, t, f, g, cfg).terms["laplacian"].H for t in (bt, bigger))
+        assert np.allclose(a, b) is same, eig
+    D = np.diag(build_problem(bs, bt, f, g, FmapConfig(eigenvalues="max")).terms["laplacian"].H).reshape(10, 10)
+    assert D.max() <= 1.0 and np.allclose(np.diag(D), 0, atol=0.05)  # near-isometric pair: a near-zero diagonal

@@ -128,6 +128,7 @@ def test_auto_on_an_untextured_pair_takes_geometric_features_and_says_so(mugs, t
         assert s["features"]["kind"] == "geometric" and s["features"]["backbone"] is None
         assert s["features"]["auto_untextured"] is True  # and the fit for such pairs (matcher.untextured_fit)
         assert s["fmap"]["orientation"] == 1e-4 and s["fmap"]["terms"]["orientation"] > 0
+        assert s["fmap"]["eigenvalues"] == "sum"  # HKS/WKS keep the per-channel convention's Laplacian term
         (warning,) = s["features"]["warnings"]
         assert "plain: no texture or vertex colours" in warning and "geometric features" in warning
         assert warning in stderr
@@ -136,6 +137,7 @@ def test_auto_on_an_untextured_pair_takes_geometric_features_and_says_so(mugs, t
     # a backbone the user names is kept: it renders the plain mesh grey, and the log says so
     s, stderr = _match_json(mugs[0], plain, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour")
     assert s["features"]["kind"] == "colour"
+    assert s["features"]["fmap_norm"] == "vertex" and s["fmap"]["eigenvalues"] == "max"  # the paper's pair
     assert "plain has no texture or vertex colours: features come from shading only" in stderr
 
 
@@ -223,3 +225,16 @@ def test_train_command_writes_a_checkpoint_match_can_use(mugs, tmp_path):
     assert proc.returncode == 2 and "dataset folder does not exist" in proc.stderr
     proc = run_cli("train", "--categories", "pear", "--out", tmp_path / "x.pt")
     assert proc.returncode == 2 and "held-out" in proc.stderr and not (tmp_path / "x.pt").exists()
+
+
+def test_the_eigenvalue_scaling_follows_the_features_unless_named():
+    """FmapConfig.eigenvalues auto: the authors' scaling (over the largest) with per-vertex features,
+    the sum with per-channel ones (each the better for its features on validation); a named one is kept."""
+    from demo2robot.features.extract import FeaturesUsed
+    from demo2robot.matching.fmap import FmapConfig
+    from demo2robot.matching.matcher import fit_for
+    vertex, column = FeaturesUsed(kind="colour", fmap_norm="vertex"), FeaturesUsed(kind="geometric")
+    assert fit_for(FmapConfig(), vertex).eigenvalues == "max"
+    assert fit_for(FmapConfig(), column).eigenvalues == "sum"
+    assert fit_for(FmapConfig(eigenvalues="sum"), vertex).eigenvalues == "sum"
+    assert fit_for(FmapConfig(eigenvalues="max"), column).eigenvalues == "max"

@@ -7,6 +7,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field
 
 Upsampler = Literal["bilinear", "jbu"]  # here, not in upsample.py: checking a recipe needs no torch
+FmapNorm = Literal["auto", "column", "vertex"]
 FeatureKind = Literal["auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric"]
 FEATURE_KINDS: tuple[str, ...] = ("auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric")
 GEOMETRIC_KINDS = ("hks", "wks", "geometric")
@@ -36,3 +37,9 @@ class FeatureConfig(BaseModel):
     # features; MIXED_GEOMETRIC_WEIGHT is the share chosen on validation (benchmarks/bench_feature_mix.py)
     geometric_weight: float = Field(0.0, ge=0.0, lt=1.0, description="share of HKS/WKS beside learned features "
                                     "(0: learned only); ignored by the geometric kinds")
+    # issue 15 item 2: the paper's per-vertex convention against this project's per-channel one,
+    # chosen on validation (benchmarks/bench_feature_scale.py, RESULTS.md)
+    fmap_norm: FmapNorm = Field("auto", description="features' scale in the functional map: column: each channel "
+                                "unit area-norm, squared norms summing to 32 (as 32 HKS + WKS columns); vertex: each "
+                                "vertex's feature vector unit length (the paper's); auto: vertex for learned features "
+                                "alone, column for HKS/WKS and for the learned + geometric mix")

@@ -45,6 +45,9 @@ class FeaturesUsed(BaseModel):
     warnings: list[str] = []  # also logged: what a user should know about this choice
     # `auto` taken as HKS/WKS because a mesh has no appearance: such pairs get matcher.untextured_fit
     auto_untextured: bool = False
+    # the features' scale for the solver (FeatureConfig.fmap_norm, resolved): "vertex" fits take the
+    # authors' eigenvalue scaling too (matcher.fit_for)
+    fmap_norm: str = "column"
 
 
 @dataclass
@@ -59,22 +62,26 @@ class Extractor:
         """(n, d) features for the remeshed vertices; `appearance` is the coloured mesh in the same frame."""
         if self.backbone is None:
             with timed("descriptors"):
-                return geometric_features(basis, self.config.kind, self.config.descriptors_per_type)
+                geometric = geometric_features(basis, self.config.kind, self.config.descriptors_per_type)
+                return vertex_scaled(geometric) if self.config.fmap_norm == "vertex" else geometric
         lifted = self.lift(vertices, appearance, timed, directions)
         with timed("refine"):
             if self.refiner is None:
-                learned = fmap_scaled(lifted.features, basis.mass)
+                raw = lifted.features
             else:
                 inputs = refiner_inputs(lifted.features, basis, vertices, self.refiner.config)
                 ops = MeshOperators.of_mesh(basis, vertices, faces)
-                learned = fmap_scaled(self.refiner.features(inputs, ops), basis.mass)
+                raw = self.refiner.features(inputs, ops)
         w = self.config.geometric_weight
+        learned = learned_for_fmap(raw, basis.mass, self.config)
         if w == 0:
             return learned
         with timed("descriptors"):
-            # both blocks carry the same total squared norm (FMAP_CHANNEL_BUDGET); the weights split it,
-            # so the descriptor term keeps its balance against the map's other terms
+            # both blocks carry the same total squared norm (FMAP_CHANNEL_BUDGET, or unit rows); the
+            # weights split it, so the descriptor term keeps its balance against the map's other terms
             geometric = geometric_features(basis, "geometric", self.config.descriptors_per_type)
+            if learned_norm(self.config) == "vertex":
+                geometric = vertex_scaled(geometric)
             return np.hstack([np.sqrt(1 - w) * learned, np.sqrt(w) * geometric])
 
     def lift(self, vertices: np.ndarray, appearance: Mesh | None, timed: Timer = lambda stage: nullcontext(),
@@ -106,6 +113,29 @@ def fmap_scaled(features: np.ndarray, mass: np.ndarray) -> np.ndarray:
     return f * np.sqrt(FMAP_CHANNEL_BUDGET / f.shape[1])
 
 
+def learned_norm(config: FeatureConfig) -> str:
+    """The convention learned features get: `auto` is the paper's per-vertex one for learned features
+    alone (validation All AUC 0.856 vs 0.740 per channel, benchmarks/bench_feature_scale.py) and per
+    channel for the learned + geometric mix, whose weight was chosen so."""
+    if config.fmap_norm != "auto":
+        return config.fmap_norm
+    return "vertex" if config.geometric_weight == 0 else "column"
+
+
+def learned_for_fmap(features: np.ndarray, mass: np.ndarray, config: FeatureConfig) -> np.ndarray:
+    """Learned features (lifted or refined) scaled for the solver by `learned_norm(config)`."""
+    return vertex_scaled(features) if learned_norm(config) == "vertex" else fmap_scaled(features, mass)
+
+
+def vertex_scaled(features: np.ndarray) -> np.ndarray:
+    """The paper's convention: each vertex's feature vector unit length (as the refiner's output
+    already is). Under the surface measure the descriptor term then sums to the surface area, about
+    0.1 at the paper's 0.3 m scale, against 32 in the column convention: the appendix's weights of the
+    other terms count some 300x more (and on validation that balance was the better one)."""
+    f = features.astype(np.float64)
+    return f / np.maximum(np.linalg.norm(f, axis=1, keepdims=True), 1e-30)
+
+
 def auto_for_appearance(config: FeatureConfig, meshes) -> tuple[FeatureConfig, str | None]:
     """(config, warning): `auto` becomes HKS/WKS when a mesh to match has no texture or vertex colours.
 
@@ -133,7 +163,7 @@ def _resolve(config_json: str) -> Extractor:
     config = FeatureConfig.model_validate_json(config_json)
     kind = config.kind
     if kind in GEOMETRIC_KINDS:
-        used = FeaturesUsed(kind=kind)
+        used = FeaturesUsed(kind=kind, fmap_norm="vertex" if config.fmap_norm == "vertex" else "column")
         log.info("features: %s (spectral shape descriptors, no rendering)", kind)
         return Extractor(config, used)
     if kind == "auto":
@@ -158,7 +188,9 @@ def _resolve(config_json: str) -> Extractor:
                 raise InputError(ckpt, f"checkpoint expects {refiner.config.feature_dim}-d features, backbone {name} gives {backbone.dim}")
     rc = config.render
     used = FeaturesUsed(kind=kind, backbone=name, refiner=ckpt.name if refiner is not None else None,
-                        upsample=rc.upsample, views=rc.views, resolution=rc.resolution, warnings=warnings)
-    log.info("features: backbone %s, %d views at %d px, %s upsampling, refiner %s", name, rc.views, rc.resolution,
-             rc.upsample, used.refiner or "none (lifted features used directly)")
+                        upsample=rc.upsample, views=rc.views, resolution=rc.resolution, warnings=warnings,
+                        fmap_norm=learned_norm(config))
+    log.info("features: backbone %s, %d views at %d px, %s upsampling, refiner %s, %s scale", name, rc.views,
+             rc.resolution, rc.upsample, used.refiner or "none (lifted features used directly)",
+             "per-vertex (the paper's)" if used.fmap_norm == "vertex" else "per-channel")
     return Extractor(config, used, backbone, refiner)

@@ -98,7 +98,8 @@ def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple
 
 
 def _config(options) -> MatchConfig:
-    return MatchConfig(features=options.features, vertices=options.vertices, fast_remesh=options.remesh == "fast",
+    return MatchConfig(features=FeatureConfig(kind=options.features, fmap_norm=options.fmap_norm),
+                       vertices=options.vertices, fast_remesh=options.remesh == "fast",
                        fmap=FmapConfig(orientation=options.orientation), partial=PartialConfig(mode=options.partial))
 
 
@@ -110,5 +111,5 @@ def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:
     first = next(iter(entry.values()))
     for part in dict.fromkeys(p for kind in _kinds(options) for p in kind.split("+")):
         if part not in entry:  # another pair of this mesh may have asked for other feature sets
-            entry[part] = with_features(first, mesh, part)
+            entry[part] = with_features(first, mesh, FeatureConfig(kind=part, fmap_norm=options.fmap_norm))
     return entry

@@ -5,6 +5,7 @@ soft point map Pi = Phi_N C Phi_M^+ (n_N x n_M, Pi[i, j]: target i <- source j).
 
     ||C F - G||^2                                   descriptor preservation
   + alpha * sum_ij D_ij C_ij^2                      Laplacian commutativity, D = (lN_i - lM_j)^2 / sum D
+                                                    (or eigenvalues over the largest, D unscaled)
   + beta  * sum_p ||C X_p - Y_p C||^2               descriptor commutativity (point-wise products)
   + w_ent * -sum clamp(Pi, 0, 1) log clamp(Pi, 0, 1) entropy of the clamped soft map (sparsity)
   + w_sum * (||Pi 1 - 1||^2 + ||Pi^T 1 - n_N/n_M||^2) soft-assignment (row and column sums)
@@ -50,6 +51,11 @@ class FmapConfig(BaseModel):
     entropy: float = Field(1e-5, ge=0, description="entropy of the clamped soft map")
     sum_to_one: float = Field(1e-3, ge=0, description="row sums 1, column sums n_N/n_M")
     orientation: float = Field(0.0, ge=0, description="orientation preservation (0: off, the paper's energy)")
+    # issue 15 item 2: ablated on validation (benchmarks/bench_feature_scale.py)
+    eigenvalues: Literal["auto", "sum", "max"] = Field(
+        "auto", description="Laplacian term: sum: D / sum(D) (this project's); max: each mesh's eigenvalues over "
+        "its largest of the k, D unscaled (the authors' code); auto: max for per-vertex scaled features, "
+        "else sum (the matcher decides from the features; here auto is sum)")
     # 384: on the synthetic quick categories 256 samples lost 0.3 AUC on mugs against the exact
     # entropy; 384 and 512 stayed within the pair-to-pair noise of it (see benchmarks/RESULTS.md)
     entropy_samples: int | None = Field(
@@ -168,8 +174,11 @@ def build_problem(
     terms: dict[str, QuadraticTerm] = {}
     terms["descriptor"] = QuadraticTerm(np.kron(I_N, F @ F.T), (G @ F.T).ravel(), float(np.sum(G * G)))
 
-    D = (N.evals[:, None] - M.evals[None, :]) ** 2
-    D = D / max(D.sum(), 1e-30)
+    if config.eigenvalues != "max":
+        D = (N.evals[:, None] - M.evals[None, :]) ** 2
+        D = D / max(D.sum(), 1e-30)
+    else:
+        D = (N.evals[:, None] / max(N.evals[-1], 1e-30) - M.evals[None, :] / max(M.evals[-1], 1e-30)) ** 2
     terms["laplacian"] = QuadraticTerm(np.diag(D.ravel()), np.zeros(kN * kM), 0.0)
 
     X, Y = pointwise_operators(M, f), pointwise_operators(N, g)  # (d, kM, kM), (d, kN, kN)

@@ -138,6 +138,16 @@ def untextured_fit(fmap: FmapConfig) -> FmapConfig:
     return fmap.model_copy(update=UNTEXTURED_FIT)
 
 
+def fit_for(fmap: FmapConfig, used: FeaturesUsed) -> FmapConfig:
+    """`eigenvalues: auto` resolved for the features: the authors' scaling (over the largest) goes with
+    the paper's per-vertex features, the sum with per-channel ones; on validation each pair was the
+    better for its features (learned, unit rows: 0.856 vs 0.813 with the sum; HKS/WKS: 0.784 vs 0.769
+    with the max; benchmarks/bench_feature_scale.py)."""
+    if fmap.eigenvalues != "auto":
+        return fmap
+    return fmap.model_copy(update={"eigenvalues": "max" if used.fmap_norm == "vertex" else "sum"})
+
+
 def for_appearance(config: MatchConfig, meshes: list[Mesh], keep_fit: bool = False) -> tuple[MatchConfig, str | None]:
     """(config, warning): `auto` features for what the meshes carry (auto_for_appearance) and, when
     that took HKS/WKS, the untextured fit, unless the caller fixed the fit (`keep_fit`: `match
@@ -193,6 +203,7 @@ def match_inputs_at_sizes(
     """`match_inputs` at several ZoomOut sizes (None: no ZoomOut): one fit, one ZoomOut run to the
     largest size; each result is the one `match_inputs` gives with `zoomout` set to its size."""
     timings = {} if timings is None else timings
+    config = config.model_copy(update={"fmap": fit_for(config.fmap, src.used)})
     # measured only when it can change the solver: off (the default) needs no boundary scan per pair
     opened = (0.0, 0.0) if config.partial.mode == "off" else \
         (open_area_fraction(src.prepared.mesh), open_area_fraction(tgt.prepared.mesh))

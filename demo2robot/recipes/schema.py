@@ -68,6 +68,12 @@ class MatchOptions(BaseModel):
     # onto a right one maps its outer side onto the right one's inner side). Off by default: at 1e-5
     # (chosen on validation pairs) it lost 2 of 30 keypoints on the validation task scenes (RESULTS.md)
     orientation: float = Field(0.0, ge=0, description="weight of the orientation-preserving term (0: off)")
+    # the features' scale in the functional map (FeatureConfig.fmap_norm; issue 15 item 2). column,
+    # not match's auto (the paper's per-vertex scale for learned features): on the validation task
+    # scenes auto kept 18 of 30 keypoints, column 26 (benchmarks/bench_keypoint_gate.py --fmap-norm)
+    fmap_norm: Literal["auto", "column", "vertex"] = Field("column", description="features' scale for the solver: "
+                                                           "column (per channel), vertex (the paper's) or auto "
+                                                           "(match's default: vertex for learned features alone)")
     partial: PartialMode = Field("off", description="partial functional maps for one-sided scans "
                                                   "(matching/partial.py; auto: from the meshes' open area)")
     transfer_radius: float = Field(0.01, ge=0, description="m: a keypoint moves as the medoid of this patch's image")

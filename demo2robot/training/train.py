@@ -227,6 +227,8 @@ class Validator:
         def input_of(k: int) -> MatchInput:
             if k not in features:  # only the samples this rank's pairs need
                 s = self.samples[k]
+                # the per-channel scale, not match's per-vertex default: with it the AUC of a tiny model
+                # followed float noise (two gloo processes: 0.448 vs 0.290 at equal losses to 1e-6)
                 f = fmap_scaled(model.features(s.inputs, s.ops), s.basis.mass)
                 features[k] = MatchInput(s.prepared, s.basis, f, entropy_samples_of(s.vertices, self.config.fmap),
                                          FeaturesUsed(kind="validation"))
