@@ -41,7 +41,7 @@ def main() -> None:
     for ckpt in args.checkpoints.split(","):
         for w in (float(x) for x in args.weights.split(",")):
             methods[f"{Path(ckpt).stem} w={w:g}"] = BenchMethod(plain, FeatureConfig(kind="colour", checkpoint=ckpt,
-                                                                                       geometric_weight=w))
+                                                                                       geometric_weight=w, fmap_norm="column"))
     t0 = time.perf_counter()
     result = run_dataset("val", dataset, methods, config, args.categories.split(",") if args.categories else None,
                          split="val")

@@ -3,8 +3,8 @@
 Before this sweep the project fed the solver features whose channels each had unit area-norm,
 scaled so the squared norms sum to 32 (`FeatureConfig.fmap_norm = "column"`), and scaled the
 Laplacian term by the sum of its entries (`FmapConfig.eigenvalues = "sum"`). The paper feeds
-per-vertex unit-length features ("vertex"), and the authors' code divides each mesh's eigenvalues by
-its largest ("max"). With unit rows the descriptor term sums to the surface area (about 0.1 at the
+per-vertex unit-length features ("vertex"); "max" divides each mesh's eigenvalues by its own
+largest (the authors' code divides both by one shared largest, which is not measured here). With unit rows the descriptor term sums to the surface area (about 0.1 at the
 paper's 0.3 m scale) instead of 32, so the paper's weights then weigh the Laplacian, entropy and
 sum-to-1 terms some 300x more against it. Each variant is scored on the training set's validation
 instances (generator seed 1, 4 per category, never trained on; ordered pairs without self-pairs),

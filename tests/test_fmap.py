@@ -196,7 +196,7 @@ def test_the_orientation_term_tells_a_shape_from_its_mirror_image():
 
 
 def test_eigenvalues_over_the_largest_make_the_laplacian_term_blind_to_scale(self_pair):
-    """FmapConfig.eigenvalues max (the authors' code): each mesh's eigenvalues over its largest, so a
+    """FmapConfig.eigenvalues max: each mesh's eigenvalues over its own largest, so a
     target twice the size (eigenvalues / 4) gives the same term; the sum convention compares the raw
     eigenvalues and does not."""
     from dataclasses import replace

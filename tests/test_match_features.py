@@ -228,8 +228,8 @@ def test_train_command_writes_a_checkpoint_match_can_use(mugs, tmp_path):
 
 
 def test_the_eigenvalue_scaling_follows_the_features_unless_named():
-    """FmapConfig.eigenvalues auto: the authors' scaling (over the largest) with per-vertex features,
-    the sum with per-channel ones (each the better for its features on validation); a named one is kept."""
+    """FmapConfig.eigenvalues auto: each mesh's eigenvalues over its largest with per-vertex features on
+    whole shapes, the sum with per-channel ones and in partial fits; a named one is kept."""
     from demo2robot.features.extract import FeaturesUsed
     from demo2robot.matching.fmap import FmapConfig
     from demo2robot.matching.matcher import fit_for
@@ -238,3 +238,16 @@ def test_the_eigenvalue_scaling_follows_the_features_unless_named():
     assert fit_for(FmapConfig(), column).eigenvalues == "sum"
     assert fit_for(FmapConfig(eigenvalues="sum"), vertex).eigenvalues == "sum"
     assert fit_for(FmapConfig(eigenvalues="max"), column).eigenvalues == "max"
+    assert fit_for(FmapConfig(), vertex, partial=True).eigenvalues == "sum"
+
+
+def test_execute_keeps_the_per_channel_scale():
+    """The recipe default is column (the paper's scale lost task keypoints on validation scenes), and
+    both the primary features and the alternatives get it."""
+    from demo2robot.matching.contact_transfer import _config, _prepared
+    from demo2robot.recipes.schema import MatchOptions
+    options = MatchOptions(vertices=300)
+    assert options.fmap_norm == "column" and _config(options).features.fmap_norm == "column"
+    mug = make_instance(CATEGORIES["mug"], 0).color_mesh
+    entry = _prepared({}, "mug", mug, options)
+    assert {k: v.used.fmap_norm for k, v in entry.items()} == {"auto": "column", "geometric": "column"}

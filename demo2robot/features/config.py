@@ -11,7 +11,9 @@ FmapNorm = Literal["auto", "column", "vertex"]
 FeatureKind = Literal["auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric"]
 FEATURE_KINDS: tuple[str, ...] = ("auto", "colour", "randconv", "dinov2", "hks", "wks", "geometric")
 GEOMETRIC_KINDS = ("hks", "wks", "geometric")
-MIXED_GEOMETRIC_WEIGHT = 0.99  # validation All AUC 0.856 vs 0.740 learned alone, 0.784 geometric alone
+# validation All AUC 0.856 vs 0.740 learned alone, 0.784 geometric alone, all at the per-channel scale
+# (learned alone at the paper's per-vertex scale, match's default since issue 15 item 2: also 0.856)
+MIXED_GEOMETRIC_WEIGHT = 0.99
 
 
 class RenderConfig(BaseModel):

@@ -45,8 +45,8 @@ class FeaturesUsed(BaseModel):
     warnings: list[str] = []  # also logged: what a user should know about this choice
     # `auto` taken as HKS/WKS because a mesh has no appearance: such pairs get matcher.untextured_fit
     auto_untextured: bool = False
-    # the features' scale for the solver (FeatureConfig.fmap_norm, resolved): "vertex" fits take the
-    # authors' eigenvalue scaling too (matcher.fit_for)
+    # the features' scale for the solver (FeatureConfig.fmap_norm, resolved): "vertex" fits scale each
+    # mesh's eigenvalues by its largest too (matcher.fit_for)
     fmap_norm: str = "column"
 
 

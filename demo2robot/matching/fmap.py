@@ -5,7 +5,7 @@ soft point map Pi = Phi_N C Phi_M^+ (n_N x n_M, Pi[i, j]: target i <- source j).
 
     ||C F - G||^2                                   descriptor preservation
   + alpha * sum_ij D_ij C_ij^2                      Laplacian commutativity, D = (lN_i - lM_j)^2 / sum D
-                                                    (or eigenvalues over the largest, D unscaled)
+                                                    (or each mesh's eigenvalues over its largest, D unscaled)
   + beta  * sum_p ||C X_p - Y_p C||^2               descriptor commutativity (point-wise products)
   + w_ent * -sum clamp(Pi, 0, 1) log clamp(Pi, 0, 1) entropy of the clamped soft map (sparsity)
   + w_sum * (||Pi 1 - 1||^2 + ||Pi^T 1 - n_N/n_M||^2) soft-assignment (row and column sums)
@@ -54,8 +54,8 @@ class FmapConfig(BaseModel):
     # issue 15 item 2: ablated on validation (benchmarks/bench_feature_scale.py)
     eigenvalues: Literal["auto", "sum", "max"] = Field(
         "auto", description="Laplacian term: sum: D / sum(D) (this project's); max: each mesh's eigenvalues over "
-        "its largest of the k, D unscaled (the authors' code); auto: max for per-vertex scaled features, "
-        "else sum (the matcher decides from the features; here auto is sum)")
+        "its own largest of the k, D unscaled (the authors' code divides both by one shared largest instead); "
+        "auto: max for per-vertex scaled features on whole shapes, else sum (the matcher decides; here auto is sum)")
     # 384: on the synthetic quick categories 256 samples lost 0.3 AUC on mugs against the exact
     # entropy; 384 and 512 stayed within the pair-to-pair noise of it (see benchmarks/RESULTS.md)
     entropy_samples: int | None = Field(

@@ -138,14 +138,16 @@ def untextured_fit(fmap: FmapConfig) -> FmapConfig:
     return fmap.model_copy(update=UNTEXTURED_FIT)
 
 
-def fit_for(fmap: FmapConfig, used: FeaturesUsed) -> FmapConfig:
-    """`eigenvalues: auto` resolved for the features: the authors' scaling (over the largest) goes with
-    the paper's per-vertex features, the sum with per-channel ones; on validation each pair was the
+def fit_for(fmap: FmapConfig, used: FeaturesUsed, partial: bool = False) -> FmapConfig:
+    """`eigenvalues: auto` resolved for the features: each mesh's eigenvalues over its own largest go
+    with the paper's per-vertex features, the sum with per-channel ones; on validation each pair was the
     better for its features (learned, unit rows: 0.856 vs 0.813 with the sum; HKS/WKS: 0.784 vs 0.769
-    with the max; benchmarks/bench_feature_scale.py)."""
+    with the max; benchmarks/bench_feature_scale.py). A partial fit keeps the sum: a part's spectrum is
+    stretched against the whole's (lambda_N,i ~ lambda_M,2i for half a shape), which scaling each to
+    its own largest would hide; partial matching was measured with the sum only."""
     if fmap.eigenvalues != "auto":
         return fmap
-    return fmap.model_copy(update={"eigenvalues": "max" if used.fmap_norm == "vertex" else "sum"})
+    return fmap.model_copy(update={"eigenvalues": "max" if used.fmap_norm == "vertex" and not partial else "sum"})
 
 
 def for_appearance(config: MatchConfig, meshes: list[Mesh], keep_fit: bool = False) -> tuple[MatchConfig, str | None]:
@@ -203,11 +205,11 @@ def match_inputs_at_sizes(
     """`match_inputs` at several ZoomOut sizes (None: no ZoomOut): one fit, one ZoomOut run to the
     largest size; each result is the one `match_inputs` gives with `zoomout` set to its size."""
     timings = {} if timings is None else timings
-    config = config.model_copy(update={"fmap": fit_for(config.fmap, src.used)})
     # measured only when it can change the solver: off (the default) needs no boundary scan per pair
     opened = (0.0, 0.0) if config.partial.mode == "off" else \
         (open_area_fraction(src.prepared.mesh), open_area_fraction(tgt.prepared.mesh))
     partial = decide(*opened, config.partial)
+    config = config.model_copy(update={"fmap": fit_for(config.fmap, src.used, any(partial))})
     with _timed(timings, "fmap", report):
         if any(partial):
             result, vM, vN = fit_partial_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,
