@@ -11,7 +11,7 @@ instances (generator seed 1, 4 per category, never trained on; ordered pairs wit
 with the pre-sweep settings' row ("column") as the peer in the same run.
 
 A variant is `NORM[:key=value...]`: NORM is column, vertex (unit rows) or auto (what `match` does by
-default: features.extract.learned_norm); keys m (multiplies alpha, entropy and sum-to-1: the balance
+default: features.extract.fmap_norm_of); keys m (multiplies alpha, entropy and sum-to-1: the balance
 against the descriptor term, which commutativity shares), eig (sum|max), alpha, beta, ent, sum
 (absolute weights, applied after m); eig is sum unless named, but for auto.
 

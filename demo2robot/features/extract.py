@@ -60,10 +60,11 @@ class Extractor:
     def features(self, basis: SpectralBasis, vertices: np.ndarray, faces: np.ndarray, appearance: Mesh | None,
                  timed: Timer, directions: np.ndarray | None = None) -> np.ndarray:
         """(n, d) features for the remeshed vertices; `appearance` is the coloured mesh in the same frame."""
+        vertex = self.used.fmap_norm == "vertex"
         if self.backbone is None:
             with timed("descriptors"):
                 geometric = geometric_features(basis, self.config.kind, self.config.descriptors_per_type)
-                return vertex_scaled(geometric) if self.config.fmap_norm == "vertex" else geometric
+                return vertex_scaled(geometric) if vertex else geometric
         lifted = self.lift(vertices, appearance, timed, directions)
         with timed("refine"):
             if self.refiner is None:
@@ -73,14 +74,14 @@ class Extractor:
                 ops = MeshOperators.of_mesh(basis, vertices, faces)
                 raw = self.refiner.features(inputs, ops)
         w = self.config.geometric_weight
-        learned = learned_for_fmap(raw, basis.mass, self.config)
+        learned = vertex_scaled(raw) if vertex else fmap_scaled(raw, basis.mass)
         if w == 0:
             return learned
         with timed("descriptors"):
             # both blocks carry the same total squared norm (FMAP_CHANNEL_BUDGET, or unit rows); the
             # weights split it, so the descriptor term keeps its balance against the map's other terms
             geometric = geometric_features(basis, "geometric", self.config.descriptors_per_type)
-            if learned_norm(self.config) == "vertex":
+            if vertex:
                 geometric = vertex_scaled(geometric)
             return np.hstack([np.sqrt(1 - w) * learned, np.sqrt(w) * geometric])
 
@@ -113,18 +114,13 @@ def fmap_scaled(features: np.ndarray, mass: np.ndarray) -> np.ndarray:
     return f * np.sqrt(FMAP_CHANNEL_BUDGET / f.shape[1])
 
 
-def learned_norm(config: FeatureConfig) -> str:
-    """The convention learned features get: `auto` is the paper's per-vertex one for learned features
-    alone (validation All AUC 0.856 vs 0.740 per channel, benchmarks/bench_feature_scale.py) and per
-    channel for the learned + geometric mix, whose weight was chosen so."""
+def fmap_norm_of(config: FeatureConfig) -> str:
+    """FeatureConfig.fmap_norm resolved: `auto` is the paper's per-vertex scale for learned features
+    alone (validation All AUC 0.856 vs 0.740 per channel, benchmarks/bench_feature_scale.py), per
+    channel for HKS/WKS (as pyFM) and for the learned + geometric mix, whose weight was chosen so."""
     if config.fmap_norm != "auto":
         return config.fmap_norm
-    return "vertex" if config.geometric_weight == 0 else "column"
-
-
-def learned_for_fmap(features: np.ndarray, mass: np.ndarray, config: FeatureConfig) -> np.ndarray:
-    """Learned features (lifted or refined) scaled for the solver by `learned_norm(config)`."""
-    return vertex_scaled(features) if learned_norm(config) == "vertex" else fmap_scaled(features, mass)
+    return "vertex" if config.kind not in GEOMETRIC_KINDS and config.geometric_weight == 0 else "column"
 
 
 def vertex_scaled(features: np.ndarray) -> np.ndarray:
@@ -163,7 +159,7 @@ def _resolve(config_json: str) -> Extractor:
     config = FeatureConfig.model_validate_json(config_json)
     kind = config.kind
     if kind in GEOMETRIC_KINDS:
-        used = FeaturesUsed(kind=kind, fmap_norm="vertex" if config.fmap_norm == "vertex" else "column")
+        used = FeaturesUsed(kind=kind, fmap_norm=fmap_norm_of(config))
         log.info("features: %s (spectral shape descriptors, no rendering)", kind)
         return Extractor(config, used)
     if kind == "auto":
@@ -189,7 +185,7 @@ def _resolve(config_json: str) -> Extractor:
     rc = config.render
     used = FeaturesUsed(kind=kind, backbone=name, refiner=ckpt.name if refiner is not None else None,
                         upsample=rc.upsample, views=rc.views, resolution=rc.resolution, warnings=warnings,
-                        fmap_norm=learned_norm(config))
+                        fmap_norm=fmap_norm_of(config))
     log.info("features: backbone %s, %d views at %d px, %s upsampling, refiner %s, %s scale", name, rc.views,
              rc.resolution, rc.upsample, used.refiner or "none (lifted features used directly)",
              "per-vertex (the paper's)" if used.fmap_norm == "vertex" else "per-channel")
