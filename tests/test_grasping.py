@@ -84,3 +84,24 @@ def test_table_rules_out_approaches_from_below(cylinder):
     assert sample_grasps(cylinder, key, GripperModel(), from_below) == []
     free = GraspConfig(approach=[0, 0, 1], approaches=1)  # no table: the same grasp is allowed
     assert sample_grasps(cylinder, key, GripperModel(), free)
+
+
+def test_a_pinch_takes_a_bar_too_low_for_the_default_contact_depth():
+    """A 7 mm high bar on the table: 5 mm of pad below the contacts would reach under the 3 mm margin."""
+    from demo2robot.grasping.gripper import gripper_boxes
+
+    tm = trimesh.creation.box(extents=(0.10, 0.01, 0.007))
+    tm.apply_translation([0, 0, 0.0035])
+    bar = as_mesh(trimesh.Trimesh(*trimesh.remesh.subdivide_to_size(tm.vertices, tm.faces, 0.003)))
+    key, gripper = np.array([0.03, 0.005, 0.005]), GripperModel()
+    config = GraspConfig(approach=[0, 0, -1], table_height=0.003)
+    assert sample_grasps(bar, key, gripper, config) == []
+    pinch = sample_grasps(bar, key, gripper, config.model_copy(update={"contact_depth": 0.002}))
+    assert pinch
+    for g in pinch:
+        assert g.ahead == pytest.approx(0.003)
+        mid = g.contacts.mean(axis=0)
+        np.testing.assert_allclose(g.pose[:3, 3] + g.ahead * g.approach, mid, atol=1e-9)  # the pose is the TCP's
+        # the real fingers (the gripper's own tip_overshoot, placed at the TCP) stay above the margin
+        corners = np.vstack([b.corners() for b in gripper_boxes(gripper, g.width + 2 * gripper.clearance)])
+        assert (corners @ g.pose[:3, :3].T + g.pose[:3, 3])[:, 2].min() >= 0.003 - 1e-9

@@ -190,6 +190,9 @@ def test_scanned_objects_are_obstacles_on_every_sample():
     with pytest.raises(PlanRejected, match=r"step 'pan'.*ur5 gripper comes within 5 mm of scanned object 1"):
         check_scene(traj, ur5, scene_obstacles([far, box_at(tip)]), None)
     check_scene(traj, ur5, scene_obstacles([far, box_at(tip)]), 1)  # the target: the gripper may touch it
+    # but not on the way to the pre-grasp: a move that sweeps the gripper through it is refused
+    with pytest.raises(PlanRejected, match=r"gripper comes within 5 mm of scanned object 1 \(the target, before the pre-grasp\)"):
+        check_scene(traj, ur5, scene_obstacles([far, box_at(tip)]), 1, touch_from=traj.t[k] + 0.1)
     pin = ur5.robot.pin
     pin.framesForwardKinematics(ur5.robot.model, ur5.robot.data, traj.q[k])
     forearm = ur5.T_world_base @ np.linalg.inv(ur5.robot._base_pose()) @ ur5.robot.data.oMi[3].homogeneous

@@ -10,6 +10,9 @@
 4. For each pair, approach directions around the closing axis (the recipe's preferred one first);
    reject poses whose fingers (opened by a clearance) or palm hit the object or go below the table.
 5. Score = keypoint distance + antipodal quality + approach preference; return the best first.
+
+`contact_depth` (a fingertip pinch): the contacts sit that far behind the fingertips instead of the
+gripper's `tip_overshoot`; the pose stays the TCP's, so the contacts lie ahead of it along the approach.
 """
 
 from __future__ import annotations
@@ -40,18 +43,25 @@ class GraspConfig(BaseModel):
     weight_quality: float = 1.0
     weight_approach: float = 1.0
     max_grasps: int = Field(10, ge=1)
+    # a thing lying low on the table (a banana's stem, 0-13 mm high) has no room for the contact line
+    # 5 mm inside the pads: a pinch holds it nearer the pads' ends, the TCP staying where it is
+    contact_depth: float | None = Field(None, ge=0, description="m from the fingertips back to the contacts "
+                                        "(None: the gripper's tip_overshoot; less: a fingertip pinch)")
     seed: int = 0
 
 
 @dataclass(frozen=True)
 class Grasp:
-    pose: np.ndarray  # (4, 4) world <- grasp frame (x closing axis, z approach, origin between contacts)
+    # (4, 4) world <- TCP at the grasp (x closing axis, z approach); the contacts' midpoint is its origin,
+    # or lies `ahead` of it along z for a fingertip pinch
+    pose: np.ndarray
     width: float  # m between the contacts
     contacts: np.ndarray  # (2, 3)
     normals: np.ndarray  # (2, 3) outward surface normals at the contacts
     quality: float  # Ferrari-Canny epsilon (force closure: > 0)
     distance: float  # m from the keypoint to the nearer contact
     score: float  # lower is better
+    ahead: float = 0.0  # m from the TCP to the contacts' midpoint along the approach (a pinch)
 
     @property
     def approach(self) -> np.ndarray:
@@ -152,6 +162,9 @@ def sample_grasps(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel = Grip
     keypoint = np.asarray(keypoint, float)
     length = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) / 2 or 1.0  # torque scale
     cloud = _collision_cloud(surface, rng)
+    depth = gripper.tip_overshoot if config.contact_depth is None else config.contact_depth
+    ahead = gripper.tip_overshoot - depth
+    fingers = gripper.model_copy(update={"tip_overshoot": depth})  # as they stand around the contact line
     preferred = None if config.approach is None else np.asarray(config.approach, float) / np.linalg.norm(config.approach)
     pts, normals = surface.sample_near(keypoint, config.radius, config.contacts, rng)
     eps = 1e-4 * length
@@ -173,9 +186,9 @@ def sample_grasps(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel = Grip
             if quality <= 0:
                 continue
             for R in _approach_candidates(axis, preferred, config.approaches):
-                if _collides(R, centre, float(np.linalg.norm(p2 - p1)), gripper, cloud, config.table_height):
+                if _collides(R, centre, float(np.linalg.norm(p2 - p1)), fingers, cloud, config.table_height):
                     continue
-                found.append(_scored(R, centre, p1, p2, n1, n2, quality, keypoint, preferred, config))
+                found.append(_scored(R, centre, p1, p2, n1, n2, quality, keypoint, preferred, config, ahead))
                 break  # the best collision-free approach for this contact pair
     found.sort(key=lambda g: g.score)
     return _distinct(found, config.max_grasps)
@@ -190,14 +203,15 @@ def _collision_cloud(surface: _Surface, rng: np.random.Generator, count: int = 4
     return np.vstack([surface.mesh.vertices, samples])
 
 
-def _scored(R, centre, p1, p2, n1, n2, quality, keypoint, preferred, config: GraspConfig) -> Grasp:
+def _scored(R, centre, p1, p2, n1, n2, quality, keypoint, preferred, config: GraspConfig, ahead: float) -> Grasp:
     pose = np.eye(4)
-    pose[:3, :3], pose[:3, 3] = R, centre
+    pose[:3, :3], pose[:3, 3] = R, centre - ahead * R[:, 2]
     dist = float(min(np.linalg.norm(p1 - keypoint), np.linalg.norm(p2 - keypoint)))
     pref = 0.0 if preferred is None else (1 - float(R[:, 2] @ preferred)) / 2
     score = (config.weight_distance * dist / config.radius + config.weight_quality * (1 - min(quality / 0.1, 1.0))
              + config.weight_approach * pref)
-    return Grasp(pose, float(np.linalg.norm(p2 - p1)), np.array([p1, p2]), np.array([n1, n2]), quality, dist, score)
+    return Grasp(pose, float(np.linalg.norm(p2 - p1)), np.array([p1, p2]), np.array([n1, n2]), quality, dist, score,
+                 ahead)
 
 
 def _distinct(grasps: list[Grasp], count: int, min_separation: float = 0.005) -> list[Grasp]:

@@ -8,6 +8,7 @@ Nothing is streamed unless every step of every arm passed its checks.
 
 from __future__ import annotations
 
+import itertools
 import logging
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -38,6 +39,9 @@ log = logging.getLogger("demo2robot")
 APPROACH_SAMPLES = 6  # IK points along each straight Cartesian segment
 GRIPPER_SECONDS = 0.5  # a gripper action holds the arm still this long
 PREGRASP_CLEARANCE = 0.04  # m above the table top for the pre-grasp pose
+# m from the fingertips to a pinch's contacts (the 2F-85's pads: 38 mm long, contacts 5 mm in by
+# default): a lying banana's stem (0-13 mm high) leaves no room for 5 mm above the table's 3 mm margin
+PINCH_DEPTH = 0.002
 POKE_ROLLS_DEG = (0.0, 90.0, -90.0, 180.0, 45.0, -45.0, 135.0, -135.0)  # tried in this order
 DETOURS = ((None, 0), ("lift", 0), ("home", 0), (None, 1), ("lift", 1), (None, 2))  # (via, pre-grasp IK branch)
 
@@ -61,6 +65,7 @@ class StepPlan:
     start: float  # s on the plan's clock
     gripper: list[GripperEvent] = field(default_factory=list)
     transfer: KeypointTransfer | None = None  # how the keypoint came across from the template
+    touch_from: float = 0.0  # s on the trajectory's clock: the pre-grasp reached, the gripper may touch the target
 
 
 @dataclass
@@ -294,9 +299,11 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
     candidates: list[tuple[np.ndarray, Grasp | None]] = []
     if step.action == "grasp":
         grasps = []
-        for radius, contacts in ((0.02, 96), (0.03, 192), (0.045, 384)):  # widen until something holds
+        # widen until something holds; at each radius a fingertip pinch before a grasp farther off
+        for (radius, contacts), depth in itertools.product(((0.02, 96), (0.03, 192), (0.045, 384)), (None, PINCH_DEPTH)):
             config = GraspConfig(approach=[float(a) for a in approach], table_height=cal.table_z + 0.003,
-                                 max_grasps=16, radius=radius, contacts=contacts, weight_approach=3.0)
+                                 max_grasps=16, radius=radius, contacts=contacts, weight_approach=3.0,
+                                 contact_depth=depth)
             # an arm cannot come in along the table top: the pre-grasp must stand clear of it
             grasps = [g for g in sample_grasps(target, keypoint, setup.cal.gripper, config)
                       if (g.pose[:3, 3] - step.pregrasp * g.pose[:3, 2])[2] > cal.table_z + PREGRASP_CLEARANCE]
@@ -325,7 +332,8 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
                 check_trajectory(sp.trajectory, setup.robot, setup.limits, setup.T_world_base, workspace,
                                  setup.T_flange_tcp, tcp_speed=setup.cal.limits.tcp_speed)
                 check_arm_clearance(sp.trajectory, setup, resting or [])
-                check_scene(sp.trajectory, setup, obstacles or [], t_index, table_z=cal.table_z)
+                check_scene(sp.trajectory, setup, obstacles or [], t_index, table_z=cal.table_z,
+                            touch_from=sp.touch_from)
                 if carried_check is not None:  # what the gripper carries, against the resting arms
                     carried_check(sp)
                 return sp
@@ -407,7 +415,8 @@ def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, gra
     if step.release:
         t_release = _arrival_time(traj, waypoints[release_index], after=t_grasp + GRIPPER_SECONDS)
         gripper.append(GripperEvent(start + t_release, width_open, release=True))
-    return StepPlan(step, setup.name, keypoint, t_index, grasp, T_goal, traj, start, gripper)
+    return StepPlan(step, setup.name, keypoint, t_index, grasp, T_goal, traj, start, gripper,
+                    touch_from=_arrival_time(traj, q_pre))
 
 
 def _arrival_time(traj: JointTrajectory, q: np.ndarray, after: float = 0.0) -> float:

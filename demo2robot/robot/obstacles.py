@@ -3,7 +3,8 @@
 - The scanned objects are obstacles (their convex hulls, from the fused meshes, in the world): every
   link and the gripper box keep `clearance` from the objects the step does not act on; the step's
   own target may be touched by the gripper box and the wrist links that carry it (the last two
-  joints' links), but not by the rest of the arm.
+  joints' links), but not by the rest of the arm, and by them only from `touch_from` on (the
+  arrival at the pre-grasp): the move there may not sweep the gripper's mount through the target.
 - The gripper box (flange to fingertips, robot/clearance.py) keeps `clearance` from its own arm's
   links other than those of the last two joints (the URDFs end at the flange: their pair filter
   never sees the gripper folded back into the forearm).
@@ -61,10 +62,11 @@ def _bounding_radius(geometry) -> float:
 
 
 def check_scene(traj: JointTrajectory, setup: ArmSetup, obstacles: list[Obstacle | None], target: int | None,
-                clearance: float = 0.005, table_z: float | None = None) -> None:
+                clearance: float = 0.005, table_z: float | None = None, touch_from: float = 0.0) -> None:
     """Raise CollisionRejected at the first sample where the arm comes within `clearance` of a scanned
     object it may not touch, its gripper box of its own arm, or (given `table_z`) a corner of the
-    gripper box below the table top."""
+    gripper box below the table top. `touch_from`: s on the trajectory's clock from which the
+    gripper and wrist may touch the target (before it, the target is an obstacle like any other)."""
     import coal
     request = coal.CollisionRequest()
     request.security_margin = clearance
@@ -80,7 +82,7 @@ def check_scene(traj: JointTrajectory, setup: ArmSetup, obstacles: list[Obstacle
             if name not in radii:
                 radii[name] = _bounding_radius(geometry)
         for name, geometry, T in placed:
-            may_touch_target = name == gripper_name or name in wrist
+            may_touch_target = (name == gripper_name or name in wrist) and traj.t[k] >= touch_from - 1e-9
             for i, obs in enumerate(obstacles):
                 if obs is None or (i == target and may_touch_target):  # None: an object this arm carries
                     continue
@@ -88,7 +90,7 @@ def check_scene(traj: JointTrajectory, setup: ArmSetup, obstacles: list[Obstacle
                     continue  # bounding spheres apart: no need for the exact test
                 if coal.collide(geometry, coal_transform(T), obs.geometry, coal_transform(obs.pose), request, coal.CollisionResult()):
                     _refuse(traj, k, f"{name} comes within {1000 * clearance:.0f} mm of {obs.name}"
-                                     f"{' (the target: only the gripper may touch it)' if i == target else ''}")
+                                     f"{_target_note(i == target, may_touch_target or traj.t[k] >= touch_from - 1e-9)}")
         _, box, T_box = placed[-1]
         if table_z is not None:  # the open fingers (not the palm margin of the clearance box) above the table
             T_tcp = setup.T_world_base @ robot.fk(q) @ setup.T_flange_tcp
@@ -102,6 +104,12 @@ def check_scene(traj: JointTrajectory, setup: ArmSetup, obstacles: list[Obstacle
                 continue
             if coal.collide(box, coal_transform(T_box), geometry, coal_transform(T), request, coal.CollisionResult()):
                 _refuse(traj, k, f"{gripper_name} comes within {1000 * clearance:.0f} mm of its own {name}")
+
+
+def _target_note(is_target: bool, in_reach: bool) -> str:
+    if not is_target:
+        return ""
+    return " (the target: only the gripper may touch it)" if in_reach else " (the target, before the pre-grasp)"
 
 
 def _finger_corners(setup: ArmSetup) -> np.ndarray:
