@@ -196,7 +196,7 @@ def test_a_poke_tries_other_rolls_about_the_tool_axis(monkeypatch):
         tried.append(T_goal)
         if len(tried) == 1:
             raise PlanRejected("plan refused: arm ur5, step 'poke': approach needs a 180 deg joint jump")
-        return SimpleNamespace(trajectory=None)
+        return SimpleNamespace(trajectory=None, touch_from=0.0)
 
     monkeypatch.setattr(executor, "_motion", motion)
     monkeypatch.setattr(executor, "check_trajectory", lambda *a, **k: None)
@@ -286,7 +286,7 @@ def test_a_collision_on_the_way_tries_detours_then_other_ik_branches(monkeypatch
         tried.append((via, branch))
         if branch == 0:
             raise CollisionRejected("plan refused: forearm_link_0 comes within 5 mm of scanned object 2")
-        return SimpleNamespace(trajectory=None)
+        return SimpleNamespace(trajectory=None, touch_from=0.0)
 
     monkeypatch.setattr(executor, "_motion", motion)
     for name in ("check_trajectory", "check_arm_clearance", "check_scene"):

@@ -163,6 +163,8 @@ def sample_grasps(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel = Grip
     length = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) / 2 or 1.0  # torque scale
     cloud = _collision_cloud(surface, rng)
     depth = gripper.tip_overshoot if config.contact_depth is None else config.contact_depth
+    if depth >= gripper.finger_depth:
+        raise ValueError(f"contact_depth {depth} m is past the pads ({gripper.finger_depth} m long)")
     ahead = gripper.tip_overshoot - depth
     fingers = gripper.model_copy(update={"tip_overshoot": depth})  # as they stand around the contact line
     preferred = None if config.approach is None else np.asarray(config.approach, float) / np.linalg.norm(config.approach)
@@ -215,7 +217,7 @@ def _scored(R, centre, p1, p2, n1, n2, quality, keypoint, preferred, config: Gra
 
 
 def _distinct(grasps: list[Grasp], count: int, min_separation: float = 0.005) -> list[Grasp]:
-    """The best grasps, skipping near-duplicates (centres closer than 5 mm with similar axes)."""
+    """The best grasps, skipping near-duplicates (TCPs closer than 5 mm with similar axes)."""
     kept: list[Grasp] = []
     for g in grasps:
         if all(np.linalg.norm(g.pose[:3, 3] - k.pose[:3, 3]) > min_separation or abs(g.pose[:3, 0] @ k.pose[:3, 0]) < 0.95

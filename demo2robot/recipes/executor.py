@@ -300,7 +300,8 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
     if step.action == "grasp":
         grasps = []
         # widen until something holds; at each radius a fingertip pinch before a grasp farther off
-        for (radius, contacts), depth in itertools.product(((0.02, 96), (0.03, 192), (0.045, 384)), (None, PINCH_DEPTH)):
+        depths = (None, PINCH_DEPTH) if PINCH_DEPTH < setup.cal.gripper.tip_overshoot else (None,)
+        for (radius, contacts), depth in itertools.product(((0.02, 96), (0.03, 192), (0.045, 384)), depths):
             config = GraspConfig(approach=[float(a) for a in approach], table_height=cal.table_z + 0.003,
                                  max_grasps=16, radius=radius, contacts=contacts, weight_approach=3.0,
                                  contact_depth=depth)

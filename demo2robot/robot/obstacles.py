@@ -82,7 +82,8 @@ def check_scene(traj: JointTrajectory, setup: ArmSetup, obstacles: list[Obstacle
             if name not in radii:
                 radii[name] = _bounding_radius(geometry)
         for name, geometry, T in placed:
-            may_touch_target = (name == gripper_name or name in wrist) and traj.t[k] >= touch_from - 1e-9
+            hand = name == gripper_name or name in wrist
+            may_touch_target = hand and traj.t[k] >= touch_from - 1e-9
             for i, obs in enumerate(obstacles):
                 if obs is None or (i == target and may_touch_target):  # None: an object this arm carries
                     continue
@@ -90,7 +91,7 @@ def check_scene(traj: JointTrajectory, setup: ArmSetup, obstacles: list[Obstacle
                     continue  # bounding spheres apart: no need for the exact test
                 if coal.collide(geometry, coal_transform(T), obs.geometry, coal_transform(obs.pose), request, coal.CollisionResult()):
                     _refuse(traj, k, f"{name} comes within {1000 * clearance:.0f} mm of {obs.name}"
-                                     f"{_target_note(i == target, may_touch_target or traj.t[k] >= touch_from - 1e-9)}")
+                                     f"{_target_note(i == target, hand)}")
         _, box, T_box = placed[-1]
         if table_z is not None:  # the open fingers (not the palm margin of the clearance box) above the table
             T_tcp = setup.T_world_base @ robot.fk(q) @ setup.T_flange_tcp
@@ -106,10 +107,11 @@ def check_scene(traj: JointTrajectory, setup: ArmSetup, obstacles: list[Obstacle
                 _refuse(traj, k, f"{gripper_name} comes within {1000 * clearance:.0f} mm of its own {name}")
 
 
-def _target_note(is_target: bool, in_reach: bool) -> str:
+def _target_note(is_target: bool, hand: bool) -> str:
+    """Why touching the target is refused: the gripper and wrist touched it too early, any other link at all."""
     if not is_target:
         return ""
-    return " (the target: only the gripper may touch it)" if in_reach else " (the target, before the pre-grasp)"
+    return " (the target, before the pre-grasp)" if hand else " (the target: only the gripper may touch it)"
 
 
 def _finger_corners(setup: ArmSetup) -> np.ndarray:
