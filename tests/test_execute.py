@@ -183,6 +183,34 @@ def test_unreachable_waypoint_refuses_the_plan(tmp_path):
     assert not log.exists()
 
 
+def test_a_grasp_search_tries_a_pinch_before_a_wider_radius(monkeypatch):
+    """A thing too low for the default contact depth (a lying banana's stem) is pinched at the
+    keypoint before the sampler looks farther from it."""
+    from types import SimpleNamespace
+
+    from demo2robot.grasping.gripper import GripperModel
+    from demo2robot.recipes import executor
+    from demo2robot.robot.safety import PlanRejected
+    asked = []
+
+    def sampler(mesh, keypoint, gripper, config):
+        asked.append((config.radius, config.contact_depth))
+        return []
+
+    monkeypatch.setattr(executor, "sample_grasps", sampler)
+    step = load_recipe(ROOT / "recipes" / "peel_banana.yaml").steps[1]
+    setup = SimpleNamespace(cal=SimpleNamespace(gripper=GripperModel()))
+    with pytest.raises(PlanRejected, match="no force-closure grasp"):
+        executor._plan_step(step, setup, None, None, np.array([0.4, 0.0, 0.01]), SimpleNamespace(table_z=0.0), None, 0, 0.0)
+    pinch = executor.PINCH_DEPTH
+    assert asked == [(0.02, None), (0.02, pinch), (0.03, None), (0.03, pinch), (0.045, None), (0.045, pinch)]
+    asked.clear()  # a gripper whose contacts already sit within 2 mm of its tips gets no second pass
+    setup.cal.gripper = GripperModel(tip_overshoot=0.001)
+    with pytest.raises(PlanRejected):
+        executor._plan_step(step, setup, None, None, np.array([0.4, 0.0, 0.01]), SimpleNamespace(table_z=0.0), None, 0, 0.0)
+    assert asked == [(0.02, None), (0.03, None), (0.045, None)]
+
+
 def test_a_poke_tries_other_rolls_about_the_tool_axis(monkeypatch):
     """A poke fixes only the tip and the approach axis: when one roll needs an IK branch change on the
     approach (a CI run refused the pen recipe so), the next roll is planned instead."""
