@@ -193,11 +193,12 @@ def test_a_grasp_search_tries_a_pinch_before_a_wider_radius(monkeypatch):
     from demo2robot.robot.safety import PlanRejected
     asked = []
 
-    def sampler(mesh, keypoint, gripper, config):
+    def posed(pairs, gripper, config):
         asked.append((config.radius, config.contact_depth))
         return []
 
-    monkeypatch.setattr(executor, "sample_grasps", sampler)
+    monkeypatch.setattr(executor, "antipodal_pairs", lambda *a: None)
+    monkeypatch.setattr(executor, "posed_grasps", posed)
     step = load_recipe(ROOT / "recipes" / "peel_banana.yaml").steps[1]
     setup = SimpleNamespace(cal=SimpleNamespace(gripper=GripperModel()))
     with pytest.raises(PlanRejected, match="no force-closure grasp"):

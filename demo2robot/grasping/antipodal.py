@@ -154,23 +154,30 @@ def _collides(R: np.ndarray, centre: np.ndarray, width: float, gripper: GripperM
     return False
 
 
+@dataclass(frozen=True)
+class AntipodalPairs:
+    """The force-closure contact pairs near a keypoint (steps 1-3), before any gripper pose: the
+    expensive part, shared by every contact depth tried at one radius."""
+    keypoint: np.ndarray
+    cloud: np.ndarray  # object points the gripper may not enter
+    pairs: list[tuple]  # (p1, p2, n1, n2, quality), in sampling order
+
+
 def sample_grasps(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel = GripperModel(),
                   config: GraspConfig = GraspConfig()) -> list[Grasp]:
     """Ranked force-closure grasps near `keypoint` on `mesh` (metres, world frame); [] if none."""
+    return posed_grasps(antipodal_pairs(mesh, keypoint, gripper, config), gripper, config)
+
+
+def antipodal_pairs(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel, config: GraspConfig) -> AntipodalPairs:
     rng = np.random.default_rng(config.seed)
     surface = _Surface(mesh)
     keypoint = np.asarray(keypoint, float)
     length = float(np.linalg.norm(np.ptp(mesh.vertices, axis=0))) / 2 or 1.0  # torque scale
     cloud = _collision_cloud(surface, rng)
-    depth = gripper.tip_overshoot if config.contact_depth is None else config.contact_depth
-    if depth >= gripper.finger_depth:
-        raise ValueError(f"contact_depth {depth} m is past the pads ({gripper.finger_depth} m long)")
-    ahead = gripper.tip_overshoot - depth
-    fingers = gripper.model_copy(update={"tip_overshoot": depth})  # as they stand around the contact line
-    preferred = None if config.approach is None else np.asarray(config.approach, float) / np.linalg.norm(config.approach)
     pts, normals = surface.sample_near(keypoint, config.radius, config.contacts, rng)
     eps = 1e-4 * length
-    found: list[Grasp] = []
+    pairs = []
     for p1, n1 in zip(pts, normals):
         for d in _perturbed(-n1, config.mu, config.directions, rng):
             t, fid = surface.exits(p1[None] + eps * d[None], d[None])
@@ -185,15 +192,30 @@ def sample_grasps(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel = Grip
             w = np.vstack([contact_wrenches(p1, -n1, config.mu, config.cone_faces, config.torsion, centre, length),
                            contact_wrenches(p2, -n2, config.mu, config.cone_faces, config.torsion, centre, length)])
             quality = force_closure_quality(w)
-            if quality <= 0:
+            if quality > 0:
+                pairs.append((p1, p2, n1, n2, quality))
+    return AntipodalPairs(keypoint, cloud, pairs)
+
+
+def posed_grasps(found: AntipodalPairs, gripper: GripperModel, config: GraspConfig) -> list[Grasp]:
+    """Step 4-5 for the pairs at `config.contact_depth`: the first collision-free approach of each, ranked."""
+    depth = gripper.tip_overshoot if config.contact_depth is None else config.contact_depth
+    if depth >= gripper.finger_depth:
+        raise ValueError(f"contact_depth {depth} m is past the pads ({gripper.finger_depth} m long)")
+    ahead = gripper.tip_overshoot - depth
+    fingers = gripper.model_copy(update={"tip_overshoot": depth})  # as they stand around the contact line
+    preferred = None if config.approach is None else np.asarray(config.approach, float) / np.linalg.norm(config.approach)
+    grasps: list[Grasp] = []
+    for p1, p2, n1, n2, quality in found.pairs:
+        axis = (p2 - p1) / np.linalg.norm(p2 - p1)
+        centre = (p1 + p2) / 2
+        for R in _approach_candidates(axis, preferred, config.approaches):
+            if _collides(R, centre, float(np.linalg.norm(p2 - p1)), fingers, found.cloud, config.table_height):
                 continue
-            for R in _approach_candidates(axis, preferred, config.approaches):
-                if _collides(R, centre, float(np.linalg.norm(p2 - p1)), fingers, cloud, config.table_height):
-                    continue
-                found.append(_scored(R, centre, p1, p2, n1, n2, quality, keypoint, preferred, config, ahead))
-                break  # the best collision-free approach for this contact pair
-    found.sort(key=lambda g: g.score)
-    return _distinct(found, config.max_grasps)
+            grasps.append(_scored(R, centre, p1, p2, n1, n2, quality, found.keypoint, preferred, config, ahead))
+            break  # the best collision-free approach for this contact pair
+    grasps.sort(key=lambda g: g.score)
+    return _distinct(grasps, config.max_grasps)
 
 
 def _collision_cloud(surface: _Surface, rng: np.random.Generator, count: int = 4000) -> np.ndarray:

@@ -8,7 +8,6 @@ Nothing is streamed unless every step of every arm passed its checks.
 
 from __future__ import annotations
 
-import itertools
 import logging
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -17,7 +16,7 @@ import numpy as np
 
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import make_T, transform
-from demo2robot.grasping.antipodal import Grasp, GraspConfig, sample_grasps
+from demo2robot.grasping.antipodal import Grasp, GraspConfig, antipodal_pairs, posed_grasps
 from demo2robot.io.formats import open_recording  # any input format: bags and frame folders too
 from demo2robot.matching.contact_transfer import CandidateMap, KeypointTransfer, candidate_maps, transfer_contact
 from demo2robot.perception.demo import Demo, process_demo
@@ -300,14 +299,18 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
     if step.action == "grasp":
         grasps = []
         # widen until something holds; at each radius a fingertip pinch before a grasp farther off
-        depths = (None, PINCH_DEPTH) if PINCH_DEPTH < setup.cal.gripper.tip_overshoot else (None,)
-        for (radius, contacts), depth in itertools.product(((0.02, 96), (0.03, 192), (0.045, 384)), depths):
+        gripper = setup.cal.gripper
+        depths = (None, PINCH_DEPTH) if PINCH_DEPTH < gripper.tip_overshoot else (None,)
+        for radius, contacts in ((0.02, 96), (0.03, 192), (0.045, 384)):
             config = GraspConfig(approach=[float(a) for a in approach], table_height=cal.table_z + 0.003,
-                                 max_grasps=16, radius=radius, contacts=contacts, weight_approach=3.0,
-                                 contact_depth=depth)
-            # an arm cannot come in along the table top: the pre-grasp must stand clear of it
-            grasps = [g for g in sample_grasps(target, keypoint, setup.cal.gripper, config)
-                      if (g.pose[:3, 3] - step.pregrasp * g.pose[:3, 2])[2] > cal.table_z + PREGRASP_CLEARANCE]
+                                 max_grasps=16, radius=radius, contacts=contacts, weight_approach=3.0)
+            pairs = antipodal_pairs(target, keypoint, gripper, config)  # the contact pairs, once per radius
+            for depth in depths:
+                # an arm cannot come in along the table top: the pre-grasp must stand clear of it
+                grasps = [g for g in posed_grasps(pairs, gripper, config.model_copy(update={"contact_depth": depth}))
+                          if (g.pose[:3, 3] - step.pregrasp * g.pose[:3, 2])[2] > cal.table_z + PREGRASP_CLEARANCE]
+                if grasps:
+                    break
             if grasps:
                 break
         if not grasps:

@@ -9,6 +9,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from demo2robot.features.config import FmapNorm
 from demo2robot.matching.partial import Mode as PartialMode
 from demo2robot.recipes.success import Criterion, PhysicsOptions
 
@@ -71,9 +72,8 @@ class MatchOptions(BaseModel):
     # the features' scale in the functional map (FeatureConfig.fmap_norm; issue 15 item 2). column,
     # not match's auto (the paper's per-vertex scale for learned features): on the validation task
     # scenes auto kept 18 of 30 keypoints, column 26 (benchmarks/bench_keypoint_gate.py --fmap-norm)
-    fmap_norm: Literal["auto", "column", "vertex"] = Field("column", description="features' scale for the solver: "
-                                                           "column (per channel), vertex (the paper's) or auto "
-                                                           "(match's default: vertex for learned features alone)")
+    fmap_norm: FmapNorm = Field("column", description="features' scale for the solver: column (per channel), "
+                                "vertex (the paper's) or auto (match's default: vertex for learned features alone)")
     partial: PartialMode = Field("off", description="partial functional maps for one-sided scans "
                                                   "(matching/partial.py; auto: from the meshes' open area)")
     transfer_radius: float = Field(0.01, ge=0, description="m: a keypoint moves as the medoid of this patch's image")
