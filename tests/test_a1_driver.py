@@ -108,10 +108,14 @@ def test_gripper_in_mm_and_a_missed_grasp():
     arm.gripper(0.01, expect_object=True)  # stops on the 30 mm object: held
     assert fake.gripper_commands[-1][1] == pytest.approx(10.0) and fake.stroke == pytest.approx(30.0)
     arm.gripper(0.06, expect_object=False)
+    arm.gripper(0.0, expect_object=True)  # commanded shut: stops on it, held
+    assert fake.gripper_commands[-1][1] == 0.0 and fake.stroke == pytest.approx(30.0)
     empty, fake2, _, _ = make(object_mm=None)
     empty.enable()
     with pytest.raises(ArmAborted, match="missed grasp"):
         empty.gripper(0.01, expect_object=True)
+    with pytest.raises(ArmAborted, match="missed grasp: the fingers closed to 0 mm"):
+        empty.gripper(0.0, expect_object=True)
 
 
 def _fake_ros(monkeypatch):

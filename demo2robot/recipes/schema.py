@@ -130,6 +130,17 @@ class Recipe(BaseModel):
             for arm in c.arms():
                 if arm not in arms:
                     raise ValueError(f"success[{k}] ({c.kind}): arm {arm!r} runs no step (arms: {', '.join(arms)})")
+        # a step that moves the gripper opens it first: what the arm still held would drop there, while
+        # the planner (robot/obstacles.SceneState) goes on carrying it
+        holding: dict[str, str] = {}
+        for s in self.steps:
+            if s.arm in holding and s.gripper_after != "keep":
+                raise ValueError(f"step {s.name!r}: arm {s.arm!r} still holds what step {holding[s.arm]!r} closed on "
+                                 f"(give that step release: true, or this one gripper_after: keep)")
+            if s.release:
+                holding.pop(s.arm, None)
+            elif s.gripper_after == "close":
+                holding[s.arm] = s.name
         return self
 
     def path(self, p: Path) -> Path:
