@@ -172,7 +172,7 @@ def test_bad_recipes_fail_cleanly(tmp_path):
     assert_one_line_error(run_cli("execute", tmp_path / "none.yaml", "--dry-run"), "no such recipe")
     real = _recipe(tmp_path, lambda d: None)
     assert_one_line_error(run_cli("execute", real), "--arm ur5=ADDRESS")
-    # a grasp with the fingers still closed on what an earlier step took (it would open onto it)
+    # a step that would open the fingers on what an earlier step of its arm still holds
     regrasp = _recipe(tmp_path, lambda d: d["steps"][1].update(gripper_after="close"), "point_object_parts_with_pen")
     assert_one_line_error(run_cli("execute", regrasp, "--dry-run"), "step 'poke_back'",
                           "still holds what step 'grasp_pen' closed on", "release: true")
