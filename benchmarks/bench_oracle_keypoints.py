@@ -56,29 +56,22 @@ def oracle_trial(task: str, trial: int, seed: int, workdir: Path) -> tuple[bool,
     record_sim(target, SimConfig(scene=task, role="target", seed=TRIAL_SEED + seed, task_spec=trial_spec(TASKS[task], trial, seed)))
     aims = part_centroids(task, target)
     real = contact_transfer.transfer_contact
+    contacts = iter([s.contact for s in recipe.steps])  # plan_recipe moves one keypoint per step, in order
 
     def perfect(maps, template, mesh, contact, options):
-        chosen = real(maps, template, mesh, contact, options)
-        k = next(i for i, c in enumerate(executor_demo[0].contacts) if c is contact)
+        chosen, k = real(maps, template, mesh, contact, options), next(contacts)
         if k >= len(aims):
             return chosen  # a contact the task's ground truth does not name
         return replace(chosen, vertex=int(np.argmin(np.linalg.norm(mesh.vertices - aims[k], axis=1))))
 
-    executor_demo: list = [None]
-    demo_stage = executor.demo_stage
-
-    def remembered(recipe, config):
-        executor_demo[0] = demo_stage(recipe, config)
-        return executor_demo[0]
-
-    executor.transfer_contact, executor.demo_stage = perfect, remembered
+    executor.transfer_contact = perfect
     try:
         plan = executor.plan_recipe(recipe.model_copy(update={"target": target}), cal)
         outcome = run_physics(plan, cal, target, None)
     except (PlanRejected, InputError) as exc:  # the planner's refusal, or perception's
         return False, str(exc)[:160]
     finally:
-        executor.transfer_contact, executor.demo_stage = real, demo_stage
+        executor.transfer_contact = real
         target.unlink(missing_ok=True)
     if outcome.success:
         return True, ""

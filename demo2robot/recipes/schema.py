@@ -118,7 +118,7 @@ class Recipe(BaseModel):
     source: Path | None = Field(None, exclude=True)  # the recipe file, set on load
 
     @model_validator(mode="after")
-    def _names_unique(self):
+    def _steps_consistent(self):
         names = [s.name for s in self.steps]
         if len(set(names)) != len(names):
             raise ValueError("step names must be unique")
