@@ -143,6 +143,65 @@ def test_a_held_pen_keeps_the_set_grip_force_while_the_arm_turns_and_carries_it(
     assert np.min(forces) > 0.9 * grip, np.min(forces, axis=0)
 
 
+def test_a_part_that_can_tear_off_counts_only_as_it_comes_away_from_the_body():
+    """moved_part on a tearable part (the peel's stem): the box lifted whole by its lid moves the lid
+    5 cm in the world but not away from the box (a peel grasp that missed the stem end swung the whole
+    banana up in the A1's grip, and had counted); the lid torn off and lifted does count."""
+    from dataclasses import replace
+
+    from demo2robot.physics.scene import TearSpec, torn_name
+    from demo2robot.physics.world import History
+    box = _box()
+    lid = Criterion.model_validate({"moved_part": {"object": "box", "part": "top", "by": 0.04}})
+
+    def run(body_dz, lid_dz, tears=True):
+        up = [np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])]
+        start = box.pose[:3, 3]
+        h = History([box.name, torn_name(box.name)])
+        for k in range(2):
+            h.t.append(float(k))
+            h.positions.append(np.array([start + body_dz * up[k], start + lid_dz * up[k]]))
+            h.rotations.append(np.array([np.eye(3), np.eye(3)]))
+        obj = replace(box, tear=TearSpec(("top",), 15.0)) if tears else box
+        return evaluate([lid], h, [obj])[0]
+    whole = run(0.05, 0.05)
+    assert whole.ok is False and "0.0 cm from the body" in whole.detail
+    assert run(0.0, 0.05).ok is True  # torn off and lifted
+    assert run(0.05, 0.05, tears=False).ok is True  # a part that cannot tear moves with its object
+
+
+def test_a_welded_piece_holds_until_pulled_past_its_tear_force():
+    """physics: tear welds a part on: pulled off with 8 N it stays within 3 mm of the body (2.3 mm
+    measured; 9 mm with the weld's old 4 ms time constant), with 30 N it tears off (15 N set). The weld
+    had MjSpec's default data, an anchor 1 m off the piece: here 8 N tore it at once, and in the peel
+    the stem swung centimetres about that far anchor at a few newtons and never tore."""
+    from dataclasses import replace
+
+    from demo2robot.physics.scene import TearSpec, torn_name
+    tm = trimesh.creation.box([0.08, 0.04, 0.04]).subdivide().subdivide()
+    tm.apply_translation([0, 0, 0.02])
+    v = np.asarray(tm.vertices)
+    T = np.eye(4)
+    T[:2, 3] = BOX_XY
+    bar = PhysicsObject("bar", "bar", v, np.asarray(tm.faces), T, (v[:, 0] > 0.02).astype(np.int64),
+                        ("body", "end"), tear=TearSpec(("end",), 15.0))
+    model, data, layout = build_scene({}, {}, [bar], 0.0, convex_parts)
+    world = World(model, data, layout, [bar])
+    world.settle_objects(0.2)
+    body, piece = (model.body(f"obj/{n}").id for n in ("bar", torn_name("bar")))
+
+    def offset() -> np.ndarray:  # the piece in the body's frame
+        return (data.xpos[piece] - data.xpos[body]) @ data.xmat[body].reshape(3, 3)
+    start = offset()
+    data.xfrc_applied[piece, 0], data.xfrc_applied[body, 0] = 8.0, -8.0  # pulled apart along the bar
+    world.step(world.seconds(0.3))
+    assert world.history.tears == [] and np.linalg.norm(offset() - start) < 0.003
+    data.xfrc_applied[piece, 0], data.xfrc_applied[body, 0] = 30.0, -30.0
+    world.step(world.seconds(0.3))
+    assert [t[1] for t in world.history.tears] == ["bar"]
+    assert np.linalg.norm(offset() - start) > 0.05
+
+
 def test_criteria_name_problems_are_found_before_any_run():
     box = _box()
     bad = [Criterion.model_validate({"lifted": {"object": "bottle", "by": 0.05}}),

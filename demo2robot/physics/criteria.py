@@ -140,14 +140,23 @@ def _evaluate(c: Criterion, h: History, by_name: dict[str, PhysicsObject], index
     if obj.labels is None:
         return result(None, f"{s.object} is a scanned mesh with no part labels")
     part = _part_points(obj, s.part)
-    if obj.tear is not None and s.part in obj.tear.parts:
+    tears = obj.tear is not None and s.part in obj.tear.parts
+    body = i
+    if tears:
         i = index[torn_name(s.object)]  # the part moves with the piece that can tear off
     if c.kind == "moved_part":
         k = _samples(h, step_window(h, [s.during]) if s.during else None)
-        start = part.mean(axis=0) @ h.rotations[0][i].T + h.positions[0][i]
-        moved = max((float(np.linalg.norm(part.mean(axis=0) @ h.rotations[j][i].T + h.positions[j][i] - start))
-                     for j in k), default=0.0)
-        return result(moved >= s.by, f"{s.part} moved {100 * moved:.1f} cm (needs {100 * s.by:.1f})")
+        centre = part.mean(axis=0)
+
+        def where(j: int) -> np.ndarray:
+            p = centre @ h.rotations[j][i].T + h.positions[j][i]
+            # a part that can tear off counts only as it comes away from the rest of the object: a
+            # peel whose grasp missed the stem end had swung the whole banana 4 cm in the A1's grip
+            return (p - h.positions[j][body]) @ h.rotations[j][body] if tears else p
+        start = where(0)
+        moved = max((float(np.linalg.norm(where(j) - start)) for j in k), default=0.0)
+        return result(moved >= s.by, f"{s.part} moved {100 * moved:.1f} cm{' from the body' if tears else ''} "
+                      f"(needs {100 * s.by:.1f})")
     # touched_part
     window = step_window(h, [s.during])
     k = _samples(h, window)

@@ -230,6 +230,7 @@ def build_scene(setups: dict[str, ArmSetup], home: dict[str, np.ndarray], object
         if obj.tear is not None:
             (bv, bf), (pv, pf) = split_closed(obj.vertices, obj.faces, obj.tear_faces())
             pieces = [(obj.name, bv, bf), (torn_name(obj.name), pv, pf)]
+            anchor = pv.mean(axis=0)  # in the piece's frame, which is the object's at the start
         rgba = [*(np.mean(obj.colors, axis=0) if obj.colors is not None else (0.8, 0.6, 0.2)), 1]
         for name, v, f in pieces:
             body = world.add_body(name=f"obj/{name}", pos=list(obj.pose[:3, 3]), quat=_quat(obj.pose[:3, :3]))
@@ -243,8 +244,16 @@ def build_scene(setups: dict[str, ArmSetup], home: dict[str, np.ndarray], object
                               solref=list(CONTACT_SOLREF), rgba=rgba)
         if obj.tear is not None:
             # the piece is welded on where it grew until pulled harder than the tear force (World.step)
-            spec.add_equality(name=f"tear/{obj.name}", type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                              name1=f"obj/{obj.name}", name2=f"obj/{torn_name(obj.name)}", solref=[0.004, 1.0])
+            weld = spec.add_equality(name=f"tear/{obj.name}", type=mujoco.mjtEq.mjEQ_WELD,
+                                     objtype=mujoco.mjtObj.mjOBJ_BODY, name1=f"obj/{obj.name}",
+                                     name2=f"obj/{torn_name(obj.name)}", solref=[0.002, 1.0])
+            # anchor at the piece, relative pose from the start (a zero quaternion), torque scale 1. An
+            # unset weld keeps MjSpec's default data, a joint coupling's polynomial (0 1 0 ...), read
+            # as an anchor 1 m off the piece: a 1 m lever, so the piece swung centimetres about it
+            # at a few newtons of weld force and never tore (tests/test_physics.py). Time constant
+            # 2 ms (twice the step, MuJoCo's stable minimum): a light piece pulled with 8 N stretches
+            # its weld 2.3 mm, 9 mm at 4 ms
+            weld.data = np.array([*anchor, 0, 0, 0, 0, 0, 0, 0, 1, 0], float)
             spec.add_exclude(bodyname1=f"obj/{obj.name}", bodyname2=f"obj/{torn_name(obj.name)}")
             tears.append((obj.name, obj.tear.force))
     # MuJoCo filters parent-child contacts except where the parent is welded to the world (a base):
