@@ -29,7 +29,7 @@ from demo2robot.matching.local_quality import choose_map
 from demo2robot.perception.demo import process_demo
 from demo2robot.perception.frames import PerceptionConfig
 from demo2robot.perception.scan import process_scan
-from demo2robot.recipes.executor import choose_target
+from demo2robot.recipes.executor import choose_target, recipe_assignment
 from demo2robot.recipes.schema import load_recipe
 from demo2robot.simulation.tasks import TASKS
 
@@ -43,10 +43,11 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
     cache, maps, out = {}, {}, []
     templates = [replace(t, vertices=t.vertices + jitter * rng.standard_normal(t.vertices.shape)) for t in demo.templates]
     radius = recipe.match.transfer_radius
+    assigned = recipe_assignment(recipe, demo, scan)
     for step in recipe.steps:
         c = demo.contacts[step.contact]
         template = templates[c.object]
-        t_index = choose_target(scan, template, step.target_object)
+        t_index = choose_target(scan, template, step.target_object, assigned=assigned.get(c.object))
         key = (c.object, t_index)
         if key not in maps:
             maps[key] = candidate_maps(cache, ("template", c.object), template, ("target", t_index),

@@ -32,7 +32,7 @@ from demo2robot.matching.contact_transfer import candidate_maps, transfer_contac
 from demo2robot.perception.demo import process_demo  # noqa: E402
 from demo2robot.perception.frames import PerceptionConfig  # noqa: E402
 from demo2robot.perception.scan import process_scan  # noqa: E402
-from demo2robot.recipes.executor import choose_target  # noqa: E402
+from demo2robot.recipes.executor import choose_target, recipe_assignment  # noqa: E402
 from demo2robot.recipes.schema import load_recipe  # noqa: E402
 from demo2robot.simulation.tasks import TASKS  # noqa: E402
 
@@ -45,9 +45,10 @@ def run_search(recipe, demo, scan, search: str, templates) -> tuple[dict, list[d
     """(seconds per template-target pair, keypoints) with match.remesh = `search`."""
     match = recipe.match.model_copy(update={"remesh": search})
     cache, maps, seconds, keypoints = {}, {}, {}, []
+    assigned = recipe_assignment(recipe, demo, scan)
     for step in recipe.steps:
         c = demo.contacts[step.contact]
-        t_index = choose_target(scan, templates[c.object], step.target_object)
+        t_index = choose_target(scan, templates[c.object], step.target_object, assigned=assigned.get(c.object))
         key = (c.object, t_index)
         if key not in maps:
             t0 = time.perf_counter()

@@ -20,13 +20,17 @@ steps:
     pregrasp: 0.08
     gripper_after: close
     moves:
+      - {offset: [0.03, 0, 0], frame: away, away_from: hold_base}  # pull the stem off, away from the hold
       - {offset: [0, 0, 0.04]}                    # lift the peel
       - {offset: [0.0, 0.0, 0.06], rotate_deg: 20}  # and pull it back over the top with a twist
     release: true
     retreat: 0.06
 # Checked by `execute --sim physics`. A rigid body cannot be peeled: the physics scene welds the stem
 # end on and lets it tear off past 15 N (a banana stem snaps at about 10-20 N); the peel counts when
-# the UR5 pulls the stem 4 cm away while the A1 keeps the banana's body through the whole pull.
+# the UR5 pulls the stem 4 cm away from the banana's body (torn off: a grasp beside the stem that
+# swings the whole banana up does not count) while the A1 keeps the body through the whole pull.
+# The first pull runs along the banana, away from the A1's hold: pulled straight up, the banana
+# turns in the A1's fingers (their torsional friction gives way at about 5 N there) before it tears.
 physics:
   tear: [{object: banana, parts: [stem, stem_end], force: 15.0}]
 success:

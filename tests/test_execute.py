@@ -306,6 +306,30 @@ def test_auto_never_targets_what_the_steps_own_arm_holds():
     assert choose_target(Scan("t", "world", [rod(0.14)], [np.eye(4)], np.zeros(3)), rod(0.14), "auto", held=0) == 0
 
 
+def test_auto_targets_by_length_whichever_way_it_lies_one_object_per_template():
+    """A pen at 45 degrees of yaw spans 10 cm of x: the bounding box's longest side took the longer pen
+    for it (bench trials grasped the pen that was to be poked). Two templates never share a target."""
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.perception.scan import Scan
+    from demo2robot.recipes.executor import assign_targets, choose_target, object_length
+
+    def rod(length, yaw_deg=0.0):
+        a = np.radians(yaw_deg)
+        d, n = np.array([np.cos(a), np.sin(a), 0.0]), np.array([-np.sin(a), np.cos(a), 0.0])
+        return Mesh(np.array([np.zeros(3), length * d, 0.01 * n]), np.array([[0, 1, 2]]))
+    assert object_length(rod(0.14, 45.0)) == pytest.approx(0.14, abs=1e-3)
+    scan = Scan("t", "world", [rod(0.16), rod(0.14, 45.0)], [np.eye(4)], np.zeros(3))
+    assert choose_target(scan, rod(0.14), "auto") == 1
+    # a kettle (20 cm) and a carrot (16 cm) against a scan where both are nearest its 17 cm object
+    scan = Scan("t", "world", [rod(0.17), rod(0.30, 30.0)], [np.eye(4)], np.zeros(3))
+    assert [choose_target(scan, rod(x), "auto") for x in (0.20, 0.16)] == [0, 0]
+    assigned = assign_targets(scan, {0: rod(0.20), 1: rod(0.16)})
+    assert assigned == {0: 1, 1: 0}
+    assert choose_target(scan, rod(0.20), "auto", assigned=assigned[0]) == 1
+    assert choose_target(scan, rod(0.20), "auto", held=1, assigned=1) == 0  # never what the arm holds
+    assert assign_targets(Scan("t", "world", [rod(0.17)], [np.eye(4)], np.zeros(3)), {0: rod(0.2), 1: rod(0.1)}) == {}
+
+
 def test_a_collision_on_the_way_tries_detours_then_other_ik_branches(monkeypatch):
     """place_shoes: every grasp's nearest pre-grasp IK solution swept the forearm through a scanned box
     (8.6 mm deep, found when scanned objects became obstacles); another branch goes over it."""
@@ -407,6 +431,46 @@ def test_the_fingers_open_where_the_object_is_set_down_then_the_arm_retreats():
     assert np.linalg.norm(setup.tcp_in_world(sp.trajectory.q[k])[:3, 3] - set_down[:3, 3]) < 1e-3
     end = setup.tcp_in_world(sp.trajectory.q[-1])[:3, 3]
     assert end[2] - set_down[2, 3] == pytest.approx(step.retreat, abs=1e-3)  # straight back up, after opening
+
+
+def test_a_pull_away_from_the_hold_runs_level_from_the_other_steps_keypoint_whichever_way_it_lies():
+    """The peel's first pull (frame: away, away_from: hold_base) goes along the banana, away from where
+    the A1 holds it, for any yaw (pulled straight up, the banana turned in the A1's fingers instead of
+    tearing its stem); the UR5 grasps the target where an earlier step left it."""
+    import pydantic
+
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.recipes import executor
+    from demo2robot.recipes.schema import Move
+    from demo2robot.robot.obstacles import SceneState, scene_obstacles
+    from demo2robot.robot.safety import PlanRejected
+    recipe = load_recipe(ROOT / "recipes" / "peel_banana.yaml")
+    pull = recipe.steps[1].moves[0]
+    assert pull.frame == "away" and pull.away_from == "hold_base"
+    for yaw in (0.0, 70.0, 200.0):
+        d = np.array([np.cos(np.radians(yaw)), np.sin(np.radians(yaw)), 0.0])
+        hold, stem = np.array([0.1, 0.2, 0.02]), np.array([0.1, 0.2, 0.01]) + 0.15 * d
+        T = executor._pose_from_approach(stem, np.array([0.0, 0.0, -1.0]))
+        moved = executor._moved(T, pull, executor.away_frame(hold, stem))
+        np.testing.assert_allclose(moved[:3, 3] - stem, pull.offset[0] * d, atol=1e-12)
+    with pytest.raises(PlanRejected, match="no level direction"):
+        executor.away_frame(np.zeros(3), np.array([0.0, 0.0, 0.1]))
+    with pytest.raises(pydantic.ValidationError, match="frame: away needs away_from"):
+        Move(offset=[0.03, 0, 0], frame="away")
+    bad = recipe.model_dump(exclude={"source"})
+    bad["steps"][1]["moves"][0]["away_from"] = "peel"
+    with pytest.raises(pydantic.ValidationError, match="away_from 'peel' is not an earlier step"):
+        type(recipe).model_validate(bad)
+    # a target an earlier step carried 10 cm up: planned where it is now, its keypoint kept as scanned
+    box = Mesh(np.array([[0.0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]]), np.array([[0, 1, 2], [0, 1, 3]]))
+    scene = SceneState(scene_obstacles([box]))
+    up = np.eye(4)
+    up[2, 3] = 0.1
+    scene.obstacles[0] = scene.obstacles[0].moved(up)
+    now, keypoint, motion = executor.target_now(scene, 0, box, np.array([0.05, 0.0, 0.0]))
+    np.testing.assert_allclose(now.vertices, box.vertices + [0, 0, 0.1])
+    np.testing.assert_allclose(keypoint, [0.05, 0.0, 0.1])
+    np.testing.assert_allclose(motion, up)
 
 
 def test_the_fingers_open_fully_at_the_start_and_take_the_pre_shape_at_the_pre_grasp():

@@ -9,7 +9,7 @@ Nothing is streamed unless every step of every arm passed its checks.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -65,6 +65,9 @@ class StepPlan:
     gripper: list[GripperEvent] = field(default_factory=list)
     transfer: KeypointTransfer | None = None  # how the keypoint came across from the template
     touch_from: float = 0.0  # s on the trajectory's clock: the pre-grasp reached, the gripper may touch the target
+    # how the target had moved since the scan when the step began (an earlier step carried it, or
+    # another arm holds it up): `keypoint` stays where the scan saw it, the grasp is where it is now
+    object_motion: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
 @dataclass
@@ -90,15 +93,46 @@ def perception_warnings(demo: Demo | None, scan: Scan | None = None) -> list[str
     return out + [f"scan: {w}" for w in (scan.report.warnings if scan is not None and scan.report else [])]
 
 
-def choose_target(scan: Scan, template: Mesh, index, held: int | None = None) -> int:
-    """The recipe's index, or (auto) the scanned object closest in size to the template; `held`, the
-    object the step's own arm holds, is never its target (a held pen does not poke itself)."""
+def object_length(mesh: Mesh) -> float:
+    """Extent along the mesh's principal axis: its length whichever way it lies (the bounding box's
+    longest side is not: a 14 cm pen at 45 degrees of yaw spans 10 cm of x and of y)."""
+    centred = mesh.vertices - mesh.vertices.mean(axis=0)
+    axis = np.linalg.svd(centred, full_matrices=False)[2][0]
+    return float(np.ptp(centred @ axis))
+
+
+def assign_targets(scan: Scan, templates: dict[int, Mesh]) -> dict[int, int]:
+    """Each template's scanned object, closest in length, one object per template: chosen for all the
+    templates together (a demo's 14 cm pen and 18 cm screwdriver against two pens of 14 and 16 cm: one
+    at a time, both could take the same pen). Empty where the scan has fewer objects than templates."""
+    from scipy.optimize import linear_sum_assignment
+    if len(scan.objects) < len(templates):
+        return {}
+    names = sorted(templates)
+    lengths = np.array([object_length(o) for o in scan.objects])
+    cost = np.abs(np.array([object_length(templates[k]) for k in names])[:, None] - lengths[None, :])
+    rows, cols = linear_sum_assignment(cost)
+    return {names[r]: int(c) for r, c in zip(rows, cols)}
+
+
+def recipe_assignment(recipe: Recipe, demo: Demo, scan: Scan) -> dict[int, int]:
+    """assign_targets over the templates of the recipe's `target_object: auto` steps."""
+    used = {demo.contacts[s.contact].object for s in recipe.steps if s.target_object == "auto"}
+    return assign_targets(scan, {k: demo.templates[k] for k in used})
+
+
+def choose_target(scan: Scan, template: Mesh, index, held: int | None = None, assigned: int | None = None) -> int:
+    """The recipe's index, or (auto) the template's `assigned` object (assign_targets), else the scanned
+    object closest in length to the template; `held`, the object the step's own arm holds, is never its
+    target (a held pen does not poke itself)."""
     if index != "auto":
         if index >= len(scan.objects):
             raise PlanRejected(f"target_object {index}: the scan found only {len(scan.objects)} objects")
         return int(index)
-    size = np.ptp(template.vertices, axis=0).max()
-    misfit = [abs(np.ptp(o.vertices, axis=0).max() - size) for o in scan.objects]
+    if assigned is not None and (assigned != held or len(scan.objects) == 1):
+        return int(assigned)
+    size = object_length(template)
+    misfit = [abs(object_length(o) - size) for o in scan.objects]
     if held is not None and len(scan.objects) > 1:
         misfit[held] = np.inf
     return int(np.argmin(misfit))
@@ -157,11 +191,24 @@ def _rolled(T: np.ndarray, deg: float) -> np.ndarray:
     return out
 
 
-def _moved(T: np.ndarray, move) -> np.ndarray:
+def _moved(T: np.ndarray, move, away: np.ndarray | None = None) -> np.ndarray:
+    """`away`: the frame: away move's rotation (away_frame), else unused."""
     out = _rolled(T, move.rotate_deg) if move.rotate_deg else T.copy()
     offset = np.asarray(move.offset, float)
-    out[:3, 3] = T[:3, 3] + (T[:3, :3] @ offset if move.frame == "grasp" else offset)
+    axes = T[:3, :3] if move.frame == "grasp" else away if move.frame == "away" else np.eye(3)
+    out[:3, 3] = T[:3, 3] + axes @ offset
     return out
+
+
+def away_frame(origin: np.ndarray, keypoint: np.ndarray) -> np.ndarray:
+    """Columns x (level, from `origin` towards `keypoint`), y, z (up)."""
+    x = np.array([keypoint[0] - origin[0], keypoint[1] - origin[1], 0.0])
+    if np.linalg.norm(x) < 1e-6:
+        raise PlanRejected("plan refused: a frame: away move's keypoint lies straight above or below the "
+                           "keypoint it pulls away from (no level direction)")
+    x /= np.linalg.norm(x)
+    z = np.array([0.0, 0.0, 1.0])
+    return np.column_stack([x, np.cross(z, x), z])
 
 
 def demo_stage(recipe: Recipe, config: PerceptionConfig) -> Demo:
@@ -199,7 +246,8 @@ def matched_step(recipe: Recipe, demo: Demo, scan: Scan, step: Step, maps: dict,
     `held`: the object the step's arm holds when it starts."""
     contact = demo.contacts[step.contact]
     template = demo.templates[contact.object]
-    t_index = choose_target(scan, template, step.target_object, held)
+    t_index = choose_target(scan, template, step.target_object, held,
+                            recipe_assignment(recipe, demo, scan).get(contact.object))
     target = scan.objects[t_index]
     key = (contact.object, t_index)
     if key not in maps:
@@ -265,14 +313,18 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
             check_carried(sp.trajectory, setup, carried(sp), holding)
 
         transferred.append({"step": step.name, "contact": step.contact, "position": keypoint.tolist()})
+        # the target where the earlier steps left it, and their keypoints where their objects are now
+        # (what a frame: away move pulls from)
+        goal_target, goal_keypoint, motion = target_now(scene, t_index, target, keypoint)
+        origins = {p.step.name: transform(scene.obstacles[p.target_object].pose, p.keypoint) for p in steps}
         try:
-            sp = _plan_step(step, setup, state[step.arm], target, keypoint, cal, workspace, t_index, clock, resting,
-                            scene.for_arm(step.arm), carried_check, tool_tip_of(step, scene, scan))
+            sp = _plan_step(step, setup, state[step.arm], goal_target, goal_keypoint, cal, workspace, t_index, clock,
+                            resting, scene.for_arm(step.arm), carried_check, tool_tip_of(step, scene, scan), origins)
         except PlanRejected as exc:
             # where the keypoints went, so that an evaluation can tell a bad keypoint from a bad plan
             exc.keypoints = transferred
             raise
-        sp.transfer = choice
+        sp.transfer, sp.keypoint, sp.object_motion = choice, keypoint, motion
         state[step.arm] = sp.trajectory.q[-1].copy()
         let_go = _event_sample(sp, "release")
         scene.step_done(step.arm, setup, sp.trajectory.q[let_go if let_go is not None else -1], carried(sp),
@@ -280,6 +332,15 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         clock = sp.start + sp.trajectory.duration + 1.0 / setup.cal.rate_hz  # the next command, one period on
         steps.append(sp)
     return Plan(recipe, demo, scan, arms, steps)
+
+
+def target_now(scene: SceneState, index: int, target: Mesh, keypoint: np.ndarray) -> tuple[Mesh, np.ndarray, np.ndarray]:
+    """(target, keypoint, motion): the scanned target and its keypoint where the earlier steps left the
+    object (an arm that carried it, or holds it up for this one), and that motion since the scan."""
+    motion = scene.obstacles[index].pose
+    if np.allclose(motion, np.eye(4)):
+        return target, keypoint, motion
+    return replace(target, vertices=transform(motion, target.vertices)), transform(motion, keypoint), motion
 
 
 def _event_sample(sp: StepPlan, kind: str) -> int | None:
@@ -290,7 +351,8 @@ def _event_sample(sp: StepPlan, kind: str) -> int | None:
 
 def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoint: np.ndarray, cal: Calibration,
                workspace, t_index: int, start: float, resting: list | None = None,
-               obstacles: list | None = None, carried_check=None, tool_tip: np.ndarray | None = None) -> StepPlan:
+               obstacles: list | None = None, carried_check=None, tool_tip: np.ndarray | None = None,
+               origins: dict[str, np.ndarray] | None = None) -> StepPlan:
     """The first grasp (best ranked) whose whole motion passes every check; each rejected grasp's
     reason is kept, and the first one is reported if none passes. `tool_tip`: a poke's tool tip in the
     TCP frame (tool: held), else the tip is tool_length along the approach."""
@@ -332,7 +394,7 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
         # a joint move that sweeps through a collision gets a detour, then another IK branch at the pre-grasp
         for via, branch in DETOURS:
             try:
-                sp = _motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via, branch)
+                sp = _motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via, branch, origins or {})
                 check_trajectory(sp.trajectory, setup.robot, setup.limits, setup.T_world_base, workspace,
                                  setup.T_flange_tcp, tcp_speed=setup.cal.limits.tcp_speed)
                 check_arm_clearance(sp.trajectory, setup, resting or [])
@@ -365,7 +427,8 @@ def failure_summary(reasons: list[str]) -> str:
 
 
 def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, grasp: Grasp | None,
-            keypoint: np.ndarray, t_index: int, start: float, via: str | None = None, branch: int = 0) -> StepPlan:
+            keypoint: np.ndarray, t_index: int, start: float, via: str | None = None, branch: int = 0,
+            origins: dict[str, np.ndarray] | None = None) -> StepPlan:
     # in and out along the grasp's approach; a poke along the step's (a held tool may point elsewhere
     # than the TCP's z)
     z = T_goal[:3, 2] if step.action != "poke" else _unit(_approach_of(step))
@@ -393,7 +456,8 @@ def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, gra
     names = [step.name]
     T_last = T_goal
     for k, move in enumerate(step.moves):
-        T_next = _moved(T_goal, move)
+        T_next = _moved(T_goal, move, away_frame((origins or {})[move.away_from], keypoint)
+                        if move.frame == "away" else None)
         what = f"moves[{k}] (offset {list(move.offset)} m in the {move.frame} frame)"
         line(ik_chain(setup, waypoints[-1], interpolate(T_last, T_next, APPROACH_SAMPLES), step.name, what))
         T_last = T_next

@@ -16,11 +16,21 @@ from demo2robot.recipes.success import Criterion, PhysicsOptions
 
 class Move(BaseModel):
     """A waypoint relative to the step's grasp (or poke) pose: an offset in metres, in the world frame
-    (`frame: world`, e.g. lift along +z) or along the grasp frame's axes (`frame: grasp`, z = approach)."""
+    (`frame: world`, e.g. lift along +z), along the grasp frame's axes (`frame: grasp`, z = approach),
+    or `frame: away` from where an earlier step `away_from` took the object (x level and pointing from
+    that step's keypoint to this one's, z up): a pull away from the hand that holds, whichever way the
+    object lies."""
     model_config = ConfigDict(extra="forbid")
     offset: list[float] = Field(min_length=3, max_length=3)
-    frame: Literal["world", "grasp"] = "world"
+    frame: Literal["world", "grasp", "away"] = "world"
+    away_from: str | None = Field(None, description="frame: away: the earlier step whose keypoint the pull leaves")
     rotate_deg: float = Field(0.0, description="turn about the grasp's approach axis (a twist, for peeling)")
+
+    @model_validator(mode="after")
+    def _away(self):
+        if (self.frame == "away") != (self.away_from is not None):
+            raise ValueError("frame: away needs away_from (an earlier step's name), and away_from needs frame: away")
+        return self
 
 
 class Step(BaseModel):
@@ -130,6 +140,11 @@ class Recipe(BaseModel):
             for arm in c.arms():
                 if arm not in arms:
                     raise ValueError(f"success[{k}] ({c.kind}): arm {arm!r} runs no step (arms: {', '.join(arms)})")
+        for k, s in enumerate(self.steps):
+            for m, move in enumerate(s.moves):
+                if move.away_from is not None and move.away_from not in names[:k]:
+                    raise ValueError(f"step {s.name!r}: moves[{m}]: away_from {move.away_from!r} is not an earlier step "
+                                     f"(earlier: {', '.join(names[:k]) or 'none'})")
         # a step that moves the gripper opens it first: what the arm still held would drop there, while
         # the planner (robot/obstacles.SceneState) goes on carrying it
         holding: dict[str, str] = {}
