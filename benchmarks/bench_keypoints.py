@@ -43,7 +43,7 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
     cache, maps, out = {}, {}, []
     templates = [replace(t, vertices=t.vertices + jitter * rng.standard_normal(t.vertices.shape)) for t in demo.templates]
     radius = recipe.match.transfer_radius
-    assigned = recipe_assignment(recipe, demo, scan)
+    assigned = recipe_assignment(recipe, demo, scan, templates)
     for step in recipe.steps:
         c = demo.contacts[step.contact]
         template = templates[c.object]

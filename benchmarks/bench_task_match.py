@@ -45,7 +45,7 @@ def run_search(recipe, demo, scan, search: str, templates) -> tuple[dict, list[d
     """(seconds per template-target pair, keypoints) with match.remesh = `search`."""
     match = recipe.match.model_copy(update={"remesh": search})
     cache, maps, seconds, keypoints = {}, {}, {}, []
-    assigned = recipe_assignment(recipe, demo, scan)
+    assigned = recipe_assignment(recipe, demo, scan, templates)
     for step in recipe.steps:
         c = demo.contacts[step.contact]
         t_index = choose_target(scan, templates[c.object], step.target_object, assigned=assigned.get(c.object))

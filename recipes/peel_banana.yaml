@@ -20,9 +20,10 @@ steps:
     pregrasp: 0.08
     gripper_after: close
     moves:
-      - {offset: [0.03, 0, 0], frame: away, away_from: hold_base}  # pull the stem off, away from the hold
-      - {offset: [0, 0, 0.04]}                    # lift the peel
-      - {offset: [0.0, 0.0, 0.06], rotate_deg: 20}  # and pull it back over the top with a twist
+      # each move is relative to the grasp: x along the banana, away from the A1's hold; z up
+      - {offset: [0.03, 0, 0], frame: away, away_from: hold_base}                   # pull the stem off
+      - {offset: [0.03, 0, 0.04], frame: away, away_from: hold_base}                # lift the peel
+      - {offset: [0.03, 0, 0.06], frame: away, away_from: hold_base, rotate_deg: 20}  # and back over the top with a twist
     release: true
     retreat: 0.06
 # Checked by `execute --sim physics`. A rigid body cannot be peeled: the physics scene welds the stem

@@ -88,6 +88,7 @@ def test_the_peel_recipe_in_physics_holds_the_banana_in_the_a1_while_the_ur5_pul
     assert held["ok"] is True, held
     ur5 = [g for g in physics["gripper"] if g["arm"] == "ur5" and g["step"] == "peel"]
     assert ur5 and ur5[0]["holding"] is not None  # the UR5 closed on the banana while the A1 held it
+    assert [t["object"] for t in physics["tears"]] == ["banana"]  # pulled along it, the stem tore off
     assert physics["realtime_factor"] > 1
     assert foxglove_problems(log) == []
     assert read_json_topic(log, "/physics/success")[0][1]["criteria"]
@@ -327,6 +328,7 @@ def test_auto_targets_by_length_whichever_way_it_lies_one_object_per_template():
     assert assigned == {0: 1, 1: 0}
     assert choose_target(scan, rod(0.20), "auto", assigned=assigned[0]) == 1
     assert choose_target(scan, rod(0.20), "auto", held=1, assigned=1) == 0  # never what the arm holds
+    assert assign_targets(scan, {0: rod(0.30)}, taken={1}) == {0: 0}  # not what a step names by index
     assert assign_targets(Scan("t", "world", [rod(0.17)], [np.eye(4)], np.zeros(3)), {0: rod(0.2), 1: rod(0.1)}) == {}
 
 
@@ -453,6 +455,20 @@ def test_a_pull_away_from_the_hold_runs_level_from_the_other_steps_keypoint_whic
         T = executor._pose_from_approach(stem, np.array([0.0, 0.0, -1.0]))
         moved = executor._moved(T, pull, executor.away_frame(hold, stem))
         np.testing.assert_allclose(moved[:3, 3] - stem, pull.offset[0] * d, atol=1e-12)
+    # through the step's motion: the TCP goes through each move's pose, pulled from the origin given
+    from demo2robot.robot.planner import arm_setup
+    step = recipe.steps[1].model_copy(update={"release": False, "retreat": 0.0})
+    setup = arm_setup("ur5", load_calibration(ROOT / "calib" / "dual_arm.yaml"))
+    stem = np.array([0.0, -0.15, 0.05])
+    T_goal = executor._pose_from_approach(stem, np.array([0.0, 0.0, -1.0]))
+    sp = executor._motion(step, setup, np.array(setup.cal.home), T_goal, None, stem, 0, 0.0,
+                          origins={"hold_base": stem + [0.1, 0.1, 0.0]})
+    along = -np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    np.testing.assert_allclose(sp.move_poses[0][:3, 3], stem + 0.03 * along, atol=1e-12)
+    np.testing.assert_allclose(sp.move_poses[1][:3, 3], stem + 0.03 * along + [0, 0, 0.04], atol=1e-12)
+    tcp = np.array([setup.tcp_in_world(q)[:3, 3] for q in sp.trajectory.q])
+    for T in sp.move_poses:
+        assert np.linalg.norm(tcp - T[:3, 3], axis=1).min() < 1e-3
     with pytest.raises(PlanRejected, match="no level direction"):
         executor.away_frame(np.zeros(3), np.array([0.0, 0.0, 0.1]))
     with pytest.raises(pydantic.ValidationError, match="frame: away needs away_from"):
@@ -467,10 +483,9 @@ def test_a_pull_away_from_the_hold_runs_level_from_the_other_steps_keypoint_whic
     up = np.eye(4)
     up[2, 3] = 0.1
     scene.obstacles[0] = scene.obstacles[0].moved(up)
-    now, keypoint, motion = executor.target_now(scene, 0, box, np.array([0.05, 0.0, 0.0]))
+    now, keypoint = executor.target_now(scene, 0, box, np.array([0.05, 0.0, 0.0]))
     np.testing.assert_allclose(now.vertices, box.vertices + [0, 0, 0.1])
     np.testing.assert_allclose(keypoint, [0.05, 0.0, 0.1])
-    np.testing.assert_allclose(motion, up)
 
 
 def test_the_fingers_open_fully_at_the_start_and_take_the_pre_shape_at_the_pre_grasp():

@@ -154,18 +154,22 @@ def test_a_part_that_can_tear_off_counts_only_as_it_comes_away_from_the_body():
     box = _box()
     lid = Criterion.model_validate({"moved_part": {"object": "box", "part": "top", "by": 0.04}})
 
-    def run(body_dz, lid_dz, tears=True):
-        up = [np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])]
+    def run(body_dz, lid_dz, tears=True, turn_deg=0.0):
+        """Both bodies start at the box's pose; at the second sample each is lifted, and the whole box
+        (lid welded on) turned `turn_deg` about x through the box's origin."""
+        R = trimesh.transformations.rotation_matrix(np.radians(turn_deg), [1, 0, 0])[:3, :3]
         start = box.pose[:3, 3]
         h = History([box.name, torn_name(box.name)])
-        for k in range(2):
+        for k, (R_k, dz) in enumerate(((np.eye(3), (0.0, 0.0)), (R, (body_dz, lid_dz)))):
             h.t.append(float(k))
-            h.positions.append(np.array([start + body_dz * up[k], start + lid_dz * up[k]]))
-            h.rotations.append(np.array([np.eye(3), np.eye(3)]))
+            h.positions.append(np.array([start + [0, 0, dz[0]], start + [0, 0, dz[1]]]))
+            h.rotations.append(np.array([R_k, R_k]))
         obj = replace(box, tear=TearSpec(("top",), 15.0)) if tears else box
         return evaluate([lid], h, [obj])[0]
     whole = run(0.05, 0.05)
     assert whole.ok is False and "0.0 cm from the body" in whole.detail
+    assert run(0.05, 0.05, turn_deg=60.0).ok is False  # swung up whole in a grip: still on the body
+    assert run(0.05, 0.05, tears=False, turn_deg=60.0).ok is True  # in the world the lid moved
     assert run(0.0, 0.05).ok is True  # torn off and lifted
     assert run(0.05, 0.05, tears=False).ok is True  # a part that cannot tear moves with its object
 

@@ -253,7 +253,8 @@ def build_scene(setups: dict[str, ArmSetup], home: dict[str, np.ndarray], object
             # at a few newtons of weld force and never tore (tests/test_physics.py). Time constant
             # 2 ms (twice the step, MuJoCo's stable minimum): a light piece pulled with 8 N stretches
             # its weld 2.3 mm, 9 mm at 4 ms
-            weld.data = np.array([*anchor, 0, 0, 0, 0, 0, 0, 0, 1, 0], float)
+            weld.data = np.zeros(mujoco.mjNEQDATA)
+            weld.data[:3], weld.data[10] = anchor, 1.0
             spec.add_exclude(bodyname1=f"obj/{obj.name}", bodyname2=f"obj/{torn_name(obj.name)}")
             tears.append((obj.name, obj.tear.force))
     # MuJoCo filters parent-child contacts except where the parent is welded to the world (a base):

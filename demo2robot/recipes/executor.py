@@ -56,7 +56,7 @@ class GripperEvent(NamedTuple):
 class StepPlan:
     step: Step
     arm: str
-    keypoint: np.ndarray  # world
+    keypoint: np.ndarray  # world, where the scan saw it (the grasp is where earlier steps left the target)
     target_object: int
     grasp: Grasp | None
     tcp_goal: np.ndarray  # world pose of the TCP at the grasp or poke
@@ -65,9 +65,7 @@ class StepPlan:
     gripper: list[GripperEvent] = field(default_factory=list)
     transfer: KeypointTransfer | None = None  # how the keypoint came across from the template
     touch_from: float = 0.0  # s on the trajectory's clock: the pre-grasp reached, the gripper may touch the target
-    # how the target had moved since the scan when the step began (an earlier step carried it, or
-    # another arm holds it up): `keypoint` stays where the scan saw it, the grasp is where it is now
-    object_motion: np.ndarray = field(default_factory=lambda: np.eye(4))
+    move_poses: list[np.ndarray] = field(default_factory=list)  # the TCP at the end of each of the step's moves
 
 
 @dataclass
@@ -101,24 +99,29 @@ def object_length(mesh: Mesh) -> float:
     return float(np.ptp(centred @ axis))
 
 
-def assign_targets(scan: Scan, templates: dict[int, Mesh]) -> dict[int, int]:
+def assign_targets(scan: Scan, templates: dict[int, Mesh], taken: set[int] = frozenset()) -> dict[int, int]:
     """Each template's scanned object, closest in length, one object per template: chosen for all the
     templates together (a demo's 14 cm pen and 18 cm screwdriver against two pens of 14 and 16 cm: one
-    at a time, both could take the same pen). Empty where the scan has fewer objects than templates."""
+    at a time, both could take the same pen). `taken`: objects the recipe names by index, left out.
+    Empty where fewer objects than templates are left."""
     from scipy.optimize import linear_sum_assignment
-    if len(scan.objects) < len(templates):
+    free = [k for k in range(len(scan.objects)) if k not in taken]
+    if not templates or len(free) < len(templates):
         return {}
     names = sorted(templates)
-    lengths = np.array([object_length(o) for o in scan.objects])
+    lengths = np.array([object_length(scan.objects[k]) for k in free])
     cost = np.abs(np.array([object_length(templates[k]) for k in names])[:, None] - lengths[None, :])
     rows, cols = linear_sum_assignment(cost)
-    return {names[r]: int(c) for r, c in zip(rows, cols)}
+    return {names[r]: free[c] for r, c in zip(rows, cols)}
 
 
-def recipe_assignment(recipe: Recipe, demo: Demo, scan: Scan) -> dict[int, int]:
-    """assign_targets over the templates of the recipe's `target_object: auto` steps."""
+def recipe_assignment(recipe: Recipe, demo: Demo, scan: Scan, templates: list[Mesh] | None = None) -> dict[int, int]:
+    """assign_targets over the templates of the recipe's `target_object: auto` steps (`templates`: the
+    demo's, or perturbed copies in a benchmark), the objects its other steps name left out."""
+    templates = demo.templates if templates is None else templates
     used = {demo.contacts[s.contact].object for s in recipe.steps if s.target_object == "auto"}
-    return assign_targets(scan, {k: demo.templates[k] for k in used})
+    taken = {s.target_object for s in recipe.steps if s.target_object != "auto"}
+    return assign_targets(scan, {k: templates[k] for k in used}, taken)
 
 
 def choose_target(scan: Scan, template: Mesh, index, held: int | None = None, assigned: int | None = None) -> int:
@@ -315,7 +318,7 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         transferred.append({"step": step.name, "contact": step.contact, "position": keypoint.tolist()})
         # the target where the earlier steps left it, and their keypoints where their objects are now
         # (what a frame: away move pulls from)
-        goal_target, goal_keypoint, motion = target_now(scene, t_index, target, keypoint)
+        goal_target, goal_keypoint = target_now(scene, t_index, target, keypoint)
         origins = {p.step.name: transform(scene.obstacles[p.target_object].pose, p.keypoint) for p in steps}
         try:
             sp = _plan_step(step, setup, state[step.arm], goal_target, goal_keypoint, cal, workspace, t_index, clock,
@@ -324,7 +327,7 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
             # where the keypoints went, so that an evaluation can tell a bad keypoint from a bad plan
             exc.keypoints = transferred
             raise
-        sp.transfer, sp.keypoint, sp.object_motion = choice, keypoint, motion
+        sp.transfer, sp.keypoint = choice, keypoint
         state[step.arm] = sp.trajectory.q[-1].copy()
         let_go = _event_sample(sp, "release")
         scene.step_done(step.arm, setup, sp.trajectory.q[let_go if let_go is not None else -1], carried(sp),
@@ -334,13 +337,13 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
     return Plan(recipe, demo, scan, arms, steps)
 
 
-def target_now(scene: SceneState, index: int, target: Mesh, keypoint: np.ndarray) -> tuple[Mesh, np.ndarray, np.ndarray]:
-    """(target, keypoint, motion): the scanned target and its keypoint where the earlier steps left the
-    object (an arm that carried it, or holds it up for this one), and that motion since the scan."""
+def target_now(scene: SceneState, index: int, target: Mesh, keypoint: np.ndarray) -> tuple[Mesh, np.ndarray]:
+    """The scanned target and its keypoint where the earlier steps left the object (an arm that carried
+    it, or holds it up for this one): the scene state's motion since the scan applied."""
     motion = scene.obstacles[index].pose
     if np.allclose(motion, np.eye(4)):
-        return target, keypoint, motion
-    return replace(target, vertices=transform(motion, target.vertices)), transform(motion, keypoint), motion
+        return target, keypoint
+    return replace(target, vertices=transform(motion, target.vertices)), transform(motion, keypoint)
 
 
 def _event_sample(sp: StepPlan, kind: str) -> int | None:
@@ -455,9 +458,11 @@ def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, gra
     line(q_line)
     names = [step.name]
     T_last = T_goal
+    move_poses = []
     for k, move in enumerate(step.moves):
         T_next = _moved(T_goal, move, away_frame((origins or {})[move.away_from], keypoint)
                         if move.frame == "away" else None)
+        move_poses.append(T_next)
         what = f"moves[{k}] (offset {list(move.offset)} m in the {move.frame} frame)"
         line(ik_chain(setup, waypoints[-1], interpolate(T_last, T_next, APPROACH_SAMPLES), step.name, what))
         T_last = T_next
@@ -492,7 +497,7 @@ def _motion(step: Step, setup: ArmSetup, q0: np.ndarray, T_goal: np.ndarray, gra
         t_release = _arrival_time(traj, waypoints[release_index], after=t_grasp + GRIPPER_SECONDS)
         gripper.append(GripperEvent(start + t_release, width_open, release=True))
     return StepPlan(step, setup.name, keypoint, t_index, grasp, T_goal, traj, start, gripper,
-                    touch_from=t_pre)
+                    touch_from=t_pre, move_poses=move_poses)
 
 
 def _arrival_time(traj: JointTrajectory, q: np.ndarray, after: float = 0.0) -> float:

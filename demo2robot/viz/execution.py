@@ -29,7 +29,7 @@ def render_plan(plan, path: str | Path) -> Path:
         draw_points(ax, kp, "red", 50, [sp.step.name for sp in plan.steps])
         for sp in plan.steps:  # the TCP's path: pre-grasp -> grasp -> each move (dashed), as the recipe says
             tcp = [sp.tcp_goal[:3, 3] - sp.step.pregrasp * sp.tcp_goal[:3, 2], sp.tcp_goal[:3, 3]]
-            tcp = np.array(tcp + [_moved(sp.tcp_goal, move)[:3, 3] for move in sp.step.moves])
+            tcp = np.array(tcp + [T[:3, 3] for T in sp.move_poses])
             ax.plot(*tcp.T, color="black", linestyle="--", linewidth=1, zorder=11)
             ax.scatter(*tcp[2:].T, color="black", s=12, zorder=12)
         for sp in plan.steps:  # grasp frame: closing axis red, approach blue, drawn 4 cm long
@@ -44,7 +44,3 @@ def render_plan(plan, path: str | Path) -> Path:
              "recipe's moves (black dots)", ha="center", fontsize=7, wrap=True)
     return save_figure(fig, path)
 
-
-def _moved(T_goal: np.ndarray, move) -> np.ndarray:
-    from demo2robot.recipes.executor import _moved as moved  # the executor's own rule for a move's pose
-    return moved(T_goal, move)
