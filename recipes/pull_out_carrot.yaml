@@ -9,7 +9,7 @@ steps:
   - name: water
     arm: ur5
     contact: 0                            # the kettle's handle
-    target_object: auto                   # the scanned object closest in size to the kettle template
+    target_object: auto                   # the scanned object closest in length to the kettle template
     approach: [0, 0, -1]
     pregrasp: 0.06
     gripper_after: close

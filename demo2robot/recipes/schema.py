@@ -39,7 +39,7 @@ class Step(BaseModel):
     arm: str
     action: Literal["grasp", "poke"] = "grasp"  # poke: bring the held tool's tip to the keypoint
     contact: int = Field(ge=0, description="index of the demo contact (contacts.json order)")
-    target_object: int | Literal["auto"] = "auto"  # index in the scan's objects; auto: the closest in size
+    target_object: int | Literal["auto"] = "auto"  # index in the scan's objects; auto: the closest in length
     approach: list[float] | None = Field(None, min_length=3, max_length=3, description="preferred approach (world)")
     pregrasp: float = Field(0.08, ge=0.0, description="m before the grasp along the approach")
     gripper_after: Literal["close", "open", "keep"] = "close"
