@@ -226,7 +226,7 @@ def test_a_poke_tries_other_rolls_about_the_tool_axis(monkeypatch):
     from demo2robot.robot.safety import PlanRejected
     tried = []
 
-    def motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via=None, branch=0):
+    def motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via=None, branch=0, origins=None):
         tried.append(T_goal)
         if len(tried) == 1:
             raise PlanRejected("plan refused: arm ur5, step 'poke': approach needs a 180 deg joint jump")
@@ -341,7 +341,7 @@ def test_a_collision_on_the_way_tries_detours_then_other_ik_branches(monkeypatch
     from demo2robot.robot.safety import CollisionRejected, PlanRejected
     tried = []
 
-    def motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via=None, branch=0):
+    def motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via=None, branch=0, origins=None):
         tried.append((via, branch))
         if branch == 0:
             raise CollisionRejected("plan refused: forearm_link_0 comes within 5 mm of scanned object 2")

@@ -397,7 +397,7 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
         # a joint move that sweeps through a collision gets a detour, then another IK branch at the pre-grasp
         for via, branch in DETOURS:
             try:
-                sp = _motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via, branch, origins or {})
+                sp = _motion(step, setup, q0, T_goal, grasp, keypoint, t_index, start, via, branch, origins=origins)
                 check_trajectory(sp.trajectory, setup.robot, setup.limits, setup.T_world_base, workspace,
                                  setup.T_flange_tcp, tcp_speed=setup.cal.limits.tcp_speed)
                 check_arm_clearance(sp.trajectory, setup, resting or [])
