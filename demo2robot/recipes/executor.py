@@ -132,7 +132,7 @@ def choose_target(scan: Scan, template: Mesh, index, held: int | None = None, as
         if index >= len(scan.objects):
             raise PlanRejected(f"target_object {index}: the scan found only {len(scan.objects)} objects")
         return int(index)
-    if assigned is not None and (assigned != held or len(scan.objects) == 1):
+    if assigned is not None and assigned != held:
         return int(assigned)
     size = object_length(template)
     misfit = [abs(object_length(o) - size) for o in scan.objects]
@@ -243,14 +243,15 @@ def scan_stage(recipe: Recipe, cal: Calibration, config: PerceptionConfig) -> Sc
 
 
 def matched_step(recipe: Recipe, demo: Demo, scan: Scan, step: Step, maps: dict, prepared: dict, say=None,
-                 held: int | None = None):
+                 held: int | None = None, assigned: dict[int, int] | None = None):
     """(contact, template, target index, target mesh, candidate maps) of a step; `maps` keeps each
     template-target pair's maps across steps, `prepared` each mesh's remesh, basis and features;
-    `held`: the object the step's arm holds when it starts."""
+    `held`: the object the step's arm holds when it starts; `assigned`: recipe_assignment, computed here if None."""
     contact = demo.contacts[step.contact]
     template = demo.templates[contact.object]
-    t_index = choose_target(scan, template, step.target_object, held,
-                            recipe_assignment(recipe, demo, scan).get(contact.object))
+    if assigned is None:
+        assigned = recipe_assignment(recipe, demo, scan)
+    t_index = choose_target(scan, template, step.target_object, held, assigned.get(contact.object))
     target = scan.objects[t_index]
     key = (contact.object, t_index)
     if key not in maps:
@@ -289,10 +290,11 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
     prepared: dict = {}  # candidate_maps' remeshes, bases and features per mesh
     maps: dict[tuple[int, int], dict[str, CandidateMap]] = {}
     clock, steps, transferred = 0.0, [], []
+    assigned = recipe_assignment(recipe, demo, scan)  # once: every step's template keeps its object
     for step in recipe.steps:
         held_index = scene.held[step.arm].index if step.arm in scene.held else None
         contact, template, t_index, target, step_maps = matched_step(recipe, demo, scan, step, maps, prepared, say,
-                                                                     held_index)
+                                                                     held_index, assigned)
         choice = transfer_contact(step_maps, template, target, contact, recipe.match)
         # the primary map's agreement with itself is 1 by definition: only the alternatives' are news
         others = {k: v for k, v in choice.agreement.items() if k != recipe.match.features}
