@@ -21,6 +21,7 @@ steps:
 # Checked by `execute --sim physics`. No tree is modelled: the ornament must be taken by its loop
 # (the fingers within 1 cm of it: a ball held by its body cannot be hooked on), carried up to the
 # branch's height and let go where the branch is (it then drops onto the table).
+# The ornament stands loop up on its flat base, as ornaments set out for hanging do.
 success:
   - touched_part: {object: ornament, part: loop, arm: ur5, within: 0.01, during: take_loop}
   - lifted: {object: ornament, by: 0.25, arm: ur5}

@@ -325,19 +325,24 @@ def test_a_synthetic_target_lies_as_physics_leaves_it():
     assert turned[False] > 20 and turned[True] < 1, turned
 
 
-def test_a_kettle_let_go_on_the_table_stands_on_its_base():
-    """The kettle's body tube ended in a round cap: 8 of 12 kettles rolled onto their side, so the
-    carrot task's handle was on the kettle's flank. Its bottom is cut flat now."""
+@pytest.mark.parametrize("category, indices, extent, base_width", [
+    ("kettle", (0, 1, 3), 0.2, 0.08),  # each rolled over before the cut (80-86 degrees)
+    ("ornament", (1, 2, 5), 0.09, 0.025),  # 103-119 degrees before: the loop lay at the table
+])
+def test_an_object_let_go_on_the_table_stands_on_its_base(category, indices, extent, base_width):
+    """Tubes end in round caps: 8 of 12 kettles rolled onto their side (the carrot task's handle was
+    on the kettle's flank), and every bauble did (its loop at the table, where no gripper takes it).
+    Their bottoms are cut flat now."""
     from demo2robot.physics.settle import rest_transform
     from demo2robot.simulation.scene import build_object
     from demo2robot.simulation.tasks import ObjectSpec
-    for index in (0, 1, 3):  # each rolled over before the cut (80-86 degrees)
-        o = build_object(ObjectSpec("kettle", "kettle", index, 0.2))
+    for index in indices:
+        o = build_object(ObjectSpec(category, category, index, extent))
         T = rest_transform(o.vertices, o.faces)
         tilt = np.degrees(np.arccos(np.clip(T[2, 2], -1.0, 1.0)))
         assert tilt < 2.0, (index, tilt)
         bottom = o.vertices[:, 2] < 1e-3
-        assert np.ptp(o.vertices[bottom, 0]) > 0.08  # a base, not a point of a ball
+        assert np.ptp(o.vertices[bottom, 0]) > base_width  # a base, not a point of a ball
         assert (o.labels[bottom] == o.group_names.index("bottom")).all()  # the cut face is the bottom
 
 

@@ -33,7 +33,7 @@ from demo2robot.io.atomic import atomic_output
 
 # Bump whenever a category's geometry, groups or colours change: it names the cached benchmark set
 # and the completion marker, so a stale set is regenerated instead of silently reused.
-GENERATOR_VERSION = 3  # 3: kettles cut flat at the bottom
+GENERATOR_VERSION = 4  # 3: kettles cut flat at the bottom; 4: ornaments too
 SIMPLE_VERTICES = 2000
 RESOLUTION = 80  # marching-cubes cells along the longest side
 

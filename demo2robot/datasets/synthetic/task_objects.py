@@ -67,21 +67,24 @@ def ornament(rng):
     s = np.linspace(0, np.pi, 9)
     loop_r = rng.uniform(0.08, 0.11)
     loop = Tube("loop", np.stack([loop_r * np.cos(s), np.zeros_like(s), H + 0.15 + loop_r * np.sin(s)], 1), constant(0.03))
-    shape = ImplicitShape([body, cap, loop], blend=0.012)
+    # a bauble rests on its side when let go (tilt 103-119 degrees) and its loop lies at the table
+    # where no gripper takes it: a flat base, as on the ornaments kept standing for hanging
+    base_cut = Box("base", np.array([0.0, 0.0, -2.0 + 0.1 * H]), np.array([4.0, 4.0, 2.0]), rounding=0.0, subtract=True)
+    shape = ImplicitShape([body, cap, loop, base_cut], blend=0.012)
     base = _jitter(rng, [(0.8, 0.1, 0.1), (0.1, 0.5, 0.2), (0.2, 0.3, 0.8), (0.85, 0.7, 0.2)][int(rng.integers(4))])
     stripe = _jitter(rng, (0.95, 0.95, 0.9), 0.05)
     phase = rng.uniform(0, 6, 3)
 
     def groups(c):
         # bottom, lower, equator, upper, cap, loop
-        return np.select([c.part == 0, c.part == 1], [_bands(c.t, [0.15, 0.4, 0.65]), 4], 5)
+        return np.select([c.part == 0, c.part == 1, c.part == 3], [_bands(c.t, [0.15, 0.4, 0.65]), 4, 0], 5)
 
     def colors(c):
         col = _paint(len(c.t), base)
         band = (c.part == 0) & (np.abs(c.t - 0.5) < 0.06)
         col[band] = stripe
         col = _mix(col, np.array([1.0, 1.0, 1.0]), 0.5 * (_noise(c.points, 30, phase) > 0.8) * (c.part == 0))
-        col[c.part >= 1] = (0.75, 0.72, 0.6)
+        col[(c.part == 1) | (c.part == 2)] = (0.75, 0.72, 0.6)  # cap and loop; the cut base keeps the body colour
         return col
 
     return Model(shape, groups, colors)
