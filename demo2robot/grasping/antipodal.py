@@ -148,6 +148,18 @@ def _approach_candidates(axis: np.ndarray, preferred: np.ndarray | None, count: 
     return out
 
 
+# A pinch is for a part too low for the pads' usual depth: its fingertips end within this of the
+# table's margin. Higher up it holds a round part by the pads' ends, above its widest line, and the
+# squeeze pushes it out past the tips (a lying pen pinched 3 mm above the table's margin slipped
+# out as the arm turned it to point)
+PINCH_BAND = 0.002
+
+
+def _lowest_tip(R: np.ndarray, centre: np.ndarray, gripper: GripperModel) -> float:
+    """World z of the fingers' lowest corner (at the closed width: the fingertips' height)."""
+    return min(float(np.min((box.corners() @ R.T + centre)[:, 2])) for box in gripper_boxes(gripper, 0.0)[:2])
+
+
 # m a side beyond the grasp's width tried for the pre-shape, widest first (after fully open)
 PRESHAPE_STEPS = (0.02, 0.01)
 
@@ -234,6 +246,7 @@ def posed_grasps(found: AntipodalPairs, gripper: GripperModel, config: GraspConf
     ahead = gripper.tip_overshoot - depth
     fingers = gripper.model_copy(update={"tip_overshoot": depth})  # as they stand around the contact line
     preferred = None if config.approach is None else np.asarray(config.approach, float) / np.linalg.norm(config.approach)
+    pinch = depth < gripper.tip_overshoot
     grasps: list[Grasp] = []
     for p1, p2, n1, n2, quality in found.pairs:
         axis = (p2 - p1) / np.linalg.norm(p2 - p1)
@@ -242,6 +255,8 @@ def posed_grasps(found: AntipodalPairs, gripper: GripperModel, config: GraspConf
         for R in _approach_candidates(axis, preferred, config.approaches):
             local = (found.cloud - centre) @ R  # object points in the grasp frame
             if _collides(R, centre, width, fingers, local, config.table_height):
+                continue
+            if pinch and config.table_height is not None and _lowest_tip(R, centre, fingers) > config.table_height + PINCH_BAND:
                 continue
             opening = _preshape(R, centre, width, fingers, local, config.table_height)
             grasps.append(_scored(R, centre, p1, p2, n1, n2, quality, found.keypoint, preferred, config, ahead,
