@@ -113,28 +113,21 @@ def test_a_pinch_takes_a_bar_too_low_for_the_default_contact_depth():
 
 
 def test_a_pinch_is_only_for_what_lies_too_low_for_the_pads_usual_depth():
-    """A lying 15 mm pen: a pinch (pads 2 mm past the contacts) taken at a keypoint high on its flank
-    would hold it above its widest line by the pads' ends, where the squeeze pushes it out (validation
-    pen trial 2 slipped out so); only pinches whose fingertips end at the table's margin are posed."""
-    from demo2robot.grasping.antipodal import PINCH_BAND
-    from demo2robot.grasping.gripper import gripper_boxes
-
+    """A lying 15 mm pen: a pinch (pads 2 mm past the contacts) taken high on its flank holds it above
+    its widest line by the pads' ends, where the squeeze pushes it out (validation pen trial 2 slipped
+    out so). A pinch is posed only where the usual 5 mm would put the fingertips under the table's
+    margin, at any approach, so every pinch's pads reach past the pen's widest line (7.5 mm up)."""
     tm = trimesh.creation.cylinder(radius=0.0075, height=0.14, sections=32)
     tm.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))  # along x
     tm.apply_translation([0, 0, 0.0075])
     pen = as_mesh(dense(tm, 0.004))
-    gripper, table = GripperModel(), 0.003
-    pinch = GraspConfig(approach=[0, 0, -1], table_height=table, contact_depth=0.002, contacts=48, approaches=4)
-    high = sample_grasps(pen, np.array([0.0, 0.0065, 0.0115]), gripper, pinch)  # 4 mm above the axis
-
-    def fingertips(g):
-        fingers = gripper.model_copy(update={"tip_overshoot": 0.002})
-        centre = g.contacts.mean(axis=0)
-        return min(float((b.corners() @ g.pose[:3, :3].T + centre)[:, 2].min()) for b in gripper_boxes(fingers, 0.0)[:2])
-    assert high, "the sampler widens to the flank's lower contacts"
-    for g in high:
-        assert fingertips(g) <= table + PINCH_BAND + 1e-9  # none with its fingertips up at the flank
-        assert g.contacts[:, 2].mean() < 0.0075 + 1e-3  # so the pads reach past the widest line
+    table = 0.003
+    pinch = GraspConfig(approach=[0, 0, -1], table_height=table, contact_depth=0.002, contacts=48)
+    grasps = sample_grasps(pen, np.array([0.0, 0.0065, 0.0115]), GripperModel(), pinch)  # 4 mm above the axis
+    assert grasps, "the flank's lower contacts are within the 2 cm radius"
+    for g in grasps:
+        tips = g.contacts.mean(axis=0) + 0.002 * g.approach  # the pinch's fingertips on the contact line
+        assert tips[2] <= 0.0075 - 0.001, g.contacts  # the pads reach past the widest line
 
 
 def test_the_fingers_open_only_as_wide_as_is_free_beside_a_handle():

@@ -327,12 +327,12 @@ def test_a_synthetic_target_lies_as_physics_leaves_it():
 
 @pytest.mark.parametrize("category, indices, extent, base_width", [
     ("kettle", (0, 1, 3), 0.2, 0.08),  # each rolled over before the cut (80-86 degrees)
-    ("ornament", (1, 2, 5), 0.09, 0.025),  # 103-119 degrees before: the loop lay at the table
+    ("ornament", (1, 5, 6), 0.09, 0.025),  # 1-5: 103-119 degrees before, the loop at the table; 6: a sphere
 ])
 def test_an_object_let_go_on_the_table_stands_on_its_base(category, indices, extent, base_width):
     """Tubes end in round caps: 8 of 12 kettles rolled onto their side (the carrot task's handle was
-    on the kettle's flank), and every bauble did (its loop at the table, where no gripper takes it).
-    Their bottoms are cut flat now."""
+    on the kettle's flank), and so did the baubles (their loop at the table, where no gripper takes
+    it). Their bottoms are cut flat now."""
     from demo2robot.physics.settle import rest_transform
     from demo2robot.simulation.scene import build_object
     from demo2robot.simulation.tasks import ObjectSpec

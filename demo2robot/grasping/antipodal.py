@@ -15,6 +15,7 @@
 
 `contact_depth` (a fingertip pinch): the contacts sit that far behind the fingertips instead of the
 gripper's `tip_overshoot`; the pose stays the TCP's, so the contacts lie ahead of it along the approach.
+With a table given, a pinch is posed only where the usual depth's fingertips would be under it.
 """
 
 from __future__ import annotations
@@ -148,18 +149,6 @@ def _approach_candidates(axis: np.ndarray, preferred: np.ndarray | None, count: 
     return out
 
 
-# A pinch is for a part too low for the pads' usual depth: its fingertips end within this of the
-# table's margin. Higher up it holds a round part by the pads' ends, above its widest line, and the
-# squeeze pushes it out past the tips (a lying pen pinched 3 mm above the table's margin slipped
-# out as the arm turned it to point)
-PINCH_BAND = 0.002
-
-
-def _lowest_tip(R: np.ndarray, centre: np.ndarray, gripper: GripperModel) -> float:
-    """World z of the fingers' lowest corner (at the closed width: the fingertips' height)."""
-    return min(float(np.min((box.corners() @ R.T + centre)[:, 2])) for box in gripper_boxes(gripper, 0.0)[:2])
-
-
 # m a side beyond the grasp's width tried for the pre-shape, widest first (after fully open)
 PRESHAPE_STEPS = (0.02, 0.01)
 
@@ -254,9 +243,13 @@ def posed_grasps(found: AntipodalPairs, gripper: GripperModel, config: GraspConf
         width = float(np.linalg.norm(p2 - p1))
         for R in _approach_candidates(axis, preferred, config.approaches):
             local = (found.cloud - centre) @ R  # object points in the grasp frame
-            if _collides(R, centre, width, fingers, local, config.table_height):
+            # a pinch only where the pads' usual depth would put the fingertips under the table's
+            # margin: higher up it holds a round part above its widest line by the pads' ends, and
+            # the squeeze pushes it out past the tips (a lying pen pinched so slipped out as the arm
+            # turned it to point); a tilted approach raises the tips, so it does not get round this
+            if pinch and config.table_height is not None and (centre + gripper.tip_overshoot * R[:, 2])[2] >= config.table_height:
                 continue
-            if pinch and config.table_height is not None and _lowest_tip(R, centre, fingers) > config.table_height + PINCH_BAND:
+            if _collides(R, centre, width, fingers, local, config.table_height):
                 continue
             opening = _preshape(R, centre, width, fingers, local, config.table_height)
             grasps.append(_scored(R, centre, p1, p2, n1, n2, quality, found.keypoint, preferred, config, ahead,

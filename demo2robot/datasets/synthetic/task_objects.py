@@ -52,7 +52,7 @@ def flower(rng):
 
 
 def ornament(rng):
-    """A bauble: a body (sphere, or an egg or a teardrop), a cap, and the hanging loop on top."""
+    """A bauble: a body (sphere, or an egg or a teardrop) on a flat base, a cap, and the hanging loop on top."""
     kind = int(rng.integers(3))
     R = rng.uniform(0.4, 0.5)
     H = 2 * R * [1.0, 1.25, 1.4][kind]
