@@ -298,11 +298,12 @@ def test_a_carried_object_moves_with_the_gripper_and_stays_where_released():
     turn = np.eye(4)
     turn[:3, :3] = trimesh.transformations.rotation_matrix(np.radians(15.0), [0, 0, 1])[:3, :3]
     turn[:3, 3] = tip - turn[:3, :3] @ tip  # about the TCP
-    first = scene.carried("ur5", ur5, traj, 0, 0, closing=turn)[0]
+    first = scene.carried("ur5", ur5, traj, 0, 0)[0]
     T_tcp0 = ur5.tcp_in_world(traj.q[0])
-    np.testing.assert_allclose(first.T_tcp_object, np.linalg.inv(T_tcp0) @ scene.obstacles[0].pose, atol=1e-12)
-    np.testing.assert_allclose(T_tcp0 @ first.squared, turn @ scene.obstacles[0].pose, atol=1e-12)
-    scene.step_done("ur5", ur5, traj.q[-1], [first], released=False)
-    np.testing.assert_allclose(scene.held["ur5"].T_tcp_object, first.squared)
+    scanned = scene.obstacles[0].pose
+    np.testing.assert_allclose(first.T_tcp_object, np.linalg.inv(T_tcp0) @ scanned, atol=1e-12)
+    scene.step_done("ur5", ur5, traj.q[-1], [first], released=False, closing=turn)
+    squared = scene.held["ur5"].T_tcp_object
+    np.testing.assert_allclose(T_tcp0 @ squared, turn @ scanned, atol=1e-12)
     later = scene.carried("ur5", ur5, traj, None, 0)[0]
-    np.testing.assert_allclose(later.T_tcp_object, first.squared)
+    np.testing.assert_allclose(later.T_tcp_object, squared)

@@ -317,9 +317,9 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         # (what a frame: away move pulls from)
         goal_target, goal_keypoint = target_now(scene, t_index, target, keypoint)
 
-        def carried(sp: StepPlan, closing: np.ndarray | None = None) -> list[Carried]:
+        def carried(sp: StepPlan) -> list[Carried]:
             return scene.carried(step.arm, setup, sp.trajectory, _event_sample(sp, "grasp"), t_index,
-                                 _event_sample(sp, "release"), closing)
+                                 _event_sample(sp, "release"))
 
         def carried_check(sp: StepPlan) -> None:
             check_carried(sp.trajectory, setup, carried(sp), holding)
@@ -336,9 +336,10 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         state[step.arm] = sp.trajectory.q[-1].copy()
         let_go = _event_sample(sp, "release")
         # once per step, for what the arm goes on holding (the plan's checks above do not need it)
-        closing = None if sp.grasp is None else squared_up(sp.grasp, goal_target.vertices)
-        scene.step_done(step.arm, setup, sp.trajectory.q[let_go if let_go is not None else -1],
-                        carried(sp, closing), step.release)
+        closed_on = sp.grasp is not None and _event_sample(sp, "grasp") is not None  # the step's target, held
+        closing = squared_up(sp.grasp, goal_target.vertices) if closed_on else None
+        scene.step_done(step.arm, setup, sp.trajectory.q[let_go if let_go is not None else -1], carried(sp),
+                        step.release, closing)
         clock = sp.start + sp.trajectory.duration + 1.0 / setup.cal.rate_hz  # the next command, one period on
         steps.append(sp)
     return Plan(recipe, demo, scan, arms, steps)

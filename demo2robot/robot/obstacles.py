@@ -17,6 +17,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from demo2robot.geometry.mesh import Mesh
+from demo2robot.geometry.rigid import inverse
 from demo2robot.robot.clearance import gripper_box, coal_transform, arm_shapes
 from demo2robot.robot.planner import ArmSetup
 from demo2robot.robot.safety import CollisionRejected, step_name
@@ -136,9 +137,6 @@ class Carried:
     T_tcp_object: np.ndarray
     from_sample: int = 0
     to_sample: int | None = None  # where the fingers let it go (None: carried to the end)
-    # the object the step closed on, in the TCP frame once the pads have squared it up
-    # (grasping/squaring.py): how step_done has the arm hold it from the next step on
-    squared: np.ndarray | None = None
 
 
 class SceneState:
@@ -158,34 +156,35 @@ class SceneState:
         return next((a for a, c in self.held.items() if c.index == index), None)
 
     def carried(self, arm: str, setup: ArmSetup, traj: JointTrajectory, grasp_sample: int | None,
-                target: int, release_sample: int | None = None,
-                closing: np.ndarray | None = None) -> list[Carried]:
+                target: int, release_sample: int | None = None) -> list[Carried]:
         """What `arm` carries during a step: what it already held, and the target from the sample its
-        fingers closed on it, up to the sample they let go. `closing`: the target's world motion as
-        the fingers close on it (grasping.squaring.squared_up), kept as Carried.squared."""
+        fingers closed on it, up to the sample they let go."""
         out = [replace(self.held[arm], to_sample=release_sample)] if arm in self.held else []
         if grasp_sample is not None:
             obs = self.obstacles[target]
-            T_tcp_inv = np.linalg.inv(setup.tcp_in_world(traj.q[grasp_sample]))
+            T_tcp = setup.tcp_in_world(traj.q[grasp_sample])
             # during the step that closes on it the object keeps the scanned pose, and where the fingers
             # let it go it stays there: whether a part lying on the table turns depends on its weight
             # and contact (a banana turned under 1 degree where a normals-based squaring predicted
             # 4-16). From the next step on (a held pen's pokes) it is held squared up (step_done).
-            out.append(Carried(obs, target, T_tcp_inv @ obs.pose, grasp_sample, release_sample,
-                               None if closing is None else T_tcp_inv @ closing @ obs.pose))
+            out.append(Carried(obs, target, np.linalg.inv(T_tcp) @ obs.pose, grasp_sample, release_sample))
         return out
 
-    def step_done(self, arm: str, setup: ArmSetup, q_end: np.ndarray, carried: list[Carried], released: bool) -> None:
-        """`q_end`: the arm where the fingers let go (released) or where the step ends (still held)."""
+    def step_done(self, arm: str, setup: ArmSetup, q_end: np.ndarray, carried: list[Carried], released: bool,
+                  closing: np.ndarray | None = None) -> None:
+        """`q_end`: the arm where the fingers let go (released) or where the step ends (still held).
+        `closing`: the world motion of the object this step closed on as the pads closed
+        (grasping.squaring.squared_up): the arm holds it so from the next step on."""
         T_tcp = setup.tcp_in_world(q_end)
         for c in carried:
             self.obstacles[c.index] = c.obstacle.moved(T_tcp @ c.T_tcp_object)
         self.held.pop(arm, None)
         if carried and not released:
             c = carried[-1]
-            # from sample 0 on, as the pads have left it
-            self.held[arm] = Carried(self.obstacles[c.index], c.index,
-                                     c.T_tcp_object if c.squared is None else c.squared)
+            T = c.T_tcp_object
+            if closing is not None:  # the closing motion, taken into the TCP frame at the grasp
+                T = T @ inverse(c.obstacle.pose) @ closing @ c.obstacle.pose
+            self.held[arm] = Carried(self.obstacles[c.index], c.index, T)  # from sample 0 on
 
 
 def check_carried(traj: JointTrajectory, setup: ArmSetup, carried: list[Carried],
