@@ -173,3 +173,31 @@ def test_a_pre_shape_keeps_the_closing_stroke_clear_not_only_where_the_fingers_l
     assert across and all(g.opening is not None and g.opening <= g.width + 0.02 + 1e-9 for g in across)
     level = [g for g in across if abs(g.pose[0, 0]) > 0.999]  # a tilted stroke may reach the wall sooner
     assert level and all(g.opening == pytest.approx(g.width + 0.02) for g in level)
+
+
+def test_a_part_seen_only_from_above_is_grasped_on_the_surface_closed_down_to_the_table():
+    """A 1 cm stem floating 3 mm over the table, scanned from above: only its top arch, whose rim
+    normals lie 37 degrees above horizontal, outside the 27-degree friction cone (mu 0.5). No pair
+    closes on the arch; on grasp_surface (walls hung from the rim to the table) the pads close
+    across the stem at the rim, from above, the fingertips above the table."""
+    from demo2robot.grasping.antipodal import grasp_surface
+
+    r, lift = 0.005, 0.003
+    tm = dense(trimesh.creation.cylinder(radius=r, height=0.04, sections=48), 0.002)
+    tm.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))  # axis along y
+    keep = tm.triangles_center[:, 2] > 0.6 * r  # the part a camera above sees
+    arch = trimesh.Trimesh(tm.vertices, tm.faces[keep], process=False)
+    arch.remove_unreferenced_vertices()
+    arch.apply_translation([0, 0, lift + r])
+    scan = as_mesh(arch)
+    key, gripper = np.array([0.0, 0.0, lift + 2 * r]), GripperModel()
+    config = GraspConfig(approach=[0, 0, -1], table_height=0.003, contacts=96)
+    assert sample_grasps(scan, key, gripper, config) == []
+    closed = grasp_surface(scan, 0.0, gripper.finger_depth)
+    grasps = sample_grasps(closed, key, gripper, config)
+    assert grasps
+    g = grasps[0]
+    assert abs(g.pose[:3, 0] @ [1, 0, 0]) > 0.95  # across the stem
+    assert g.approach @ [0, 0, -1] > 0.95
+    assert np.all(np.abs(np.abs(g.contacts[:, 0]) - 0.8 * r) < 0.001)  # on the arch's rim's line, both sides
+    assert grasp_surface(scan, -0.05, gripper.finger_depth).n_faces == scan.n_faces  # a rim high above: left open

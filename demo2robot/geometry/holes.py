@@ -18,12 +18,31 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return e[counts[inverse.reshape(-1)] == 1]
 
 
-def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
-    """Closed loops of edges used by one face only, as vertex index sequences in face order."""
-    boundary = boundary_edges(faces)
-    nxt: dict[int, int] = {}
-    for a, b in boundary:
-        nxt.setdefault(int(a), int(b))  # on a manifold boundary each vertex starts one edge
+def boundary_loops(faces: np.ndarray, pinched: bool = False) -> list[np.ndarray]:
+    """Closed loops of edges used by one face only, as vertex index sequences in face order.
+
+    `pinched`: a rim may touch itself at a vertex (a fused scan's jagged rim does: two boundary edges
+    leave it), so the edges are walked one at a time, each used once: every walk closes, and a loop
+    may pass such a vertex twice. Without it each vertex starts one edge and a walk that runs into a
+    vertex seen before is dropped (5 of 12 banana scans so kept their open underside)."""
+    leaving: dict[int, list[int]] = {}
+    for a, b in boundary_edges(faces):
+        leaving.setdefault(int(a), []).append(int(b))
+    if not pinched:
+        return _first_edge_loops({v: out[0] for v, out in leaving.items()})
+    loops = []
+    for start in list(leaving):
+        while leaving[start]:
+            loop, v = [start], leaving[start].pop()
+            while v != start and leaving.get(v):
+                loop.append(v)
+                v = leaving[v].pop()
+            if v == start and len(loop) >= 3:  # a chain that does not close (non-manifold) stays open
+                loops.append(np.array(loop))
+    return loops
+
+
+def _first_edge_loops(nxt: dict[int, int]) -> list[np.ndarray]:
     loops, seen = [], set()
     for start in list(nxt):
         if start in seen:
@@ -39,11 +58,12 @@ def boundary_loops(faces: np.ndarray) -> list[np.ndarray]:
 
 
 def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_height: float = 0.025,
-                 small: int = 8) -> Mesh:
+                 small: int = 8, pinched: bool = False) -> Mesh:
     """Skirt and cap every boundary loop that lies wholly within `max_height` of the floor (the table
     top's height along `up`; default the mesh's lowest point), fan-fill every small hole (<= `small`
     edges). A rim that rises higher (petals, a bulging kettle seen from above) is left open: walls
-    hung from it would invent large surfaces that the matcher would then take for real."""
+    hung from it would invent large surfaces that the matcher would then take for real. `pinched`:
+    rims that touch themselves are closed too (boundary_loops)."""
     up = np.asarray(up, float) / np.linalg.norm(up)
     h = mesh.vertices @ up
     floor = float(h.min()) if floor is None else float(floor)
@@ -57,7 +77,7 @@ def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_hei
         normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]).sum(axis=0)
         return tri_idx if normal @ outward > 0 else tri_idx[:, [1, 0, 2]]
 
-    for loop in boundary_loops(mesh.faces):
+    for loop in boundary_loops(mesh.faces, pinched):
         a, b = loop, np.roll(loop, -1)
         centre = mesh.vertices[loop].mean(axis=0)
         if len(loop) <= small:
@@ -70,14 +90,18 @@ def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_hei
             continue
         if h[loop].max() - floor > max_height:
             continue
-        # skirt: each rim vertex dropped onto the floor, quads between, a fan cap on the floor
-        drop = mesh.vertices[loop] - (h[loop] - floor)[:, None] * up
-        base = n + np.arange(len(loop))
+        # skirt: each rim vertex dropped onto the floor (once, if the loop passes it twice), quads
+        # between, a fan cap on the floor
+        first: dict[int, int] = {}  # rim vertex -> its drop's index, in the loop's order
+        at = np.array([first.setdefault(int(v), len(first)) for v in loop])
+        rim = np.fromiter(first, dtype=np.int64, count=len(first))
+        drop = mesh.vertices[rim] - (h[rim] - floor)[:, None] * up
         verts.append(drop)
         if colors is not None:
-            colors.append(mesh.vertex_colors[loop])
-        n += len(loop)
-        a2, b2 = base, np.roll(base, -1)
+            colors.append(mesh.vertex_colors[rim])
+        a2 = n + at
+        b2 = np.roll(a2, -1)
+        n += len(rim)
         skirt = np.concatenate([np.column_stack([b, a, a2]), np.column_stack([b, a2, b2])])
         faces.append(skirt)  # continues the surface's own orientation across the rim edges
         cap_centre = drop.mean(axis=0)

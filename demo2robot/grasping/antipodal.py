@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from demo2robot.geometry.holes import close_bottom
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.grasping.friction import contact_wrenches, force_closure_quality, inside_cone
 from demo2robot.grasping.gripper import GripperModel, finger_sweeps, gripper_boxes
@@ -191,6 +192,17 @@ class AntipodalPairs:
     keypoint: np.ndarray
     cloud: np.ndarray  # object points the gripper may not enter
     pairs: list[tuple]  # (p1, p2, n1, n2, quality), in sampling order
+
+
+def grasp_surface(mesh: Mesh, table_z: float, reach: float) -> Mesh:
+    """The scan closed down to the table under every low rim, pinched ones included, for the grasp
+    sampler. A part that floats a few mm over the table (a banana's stem) is seen from above
+    only: its open arch's rim normals lie outside the friction cone, so no pair closes on it, though
+    pads coming from above would close on its sides all the same. A wall hung under that rim gives
+    them those sides; the fingertips stay above the table either way. The matcher keeps the fused
+    surface: the same walls moved its keypoints (peel validation 4 -> 2 of 12). Rims up to `reach`
+    (the pads' length) above the table are closed: a lying banana's rose to 28 mm, over the fusion's 25."""
+    return close_bottom(mesh, np.array([0.0, 0.0, 1.0]), table_z, max_height=reach, pinched=True)
 
 
 def sample_grasps(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel = GripperModel(),

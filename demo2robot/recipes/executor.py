@@ -16,7 +16,7 @@ import numpy as np
 
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import make_T, transform
-from demo2robot.grasping.antipodal import Grasp, GraspConfig, antipodal_pairs, posed_grasps
+from demo2robot.grasping.antipodal import Grasp, GraspConfig, antipodal_pairs, grasp_surface, posed_grasps
 from demo2robot.grasping.squaring import squared_up
 from demo2robot.io.formats import open_recording  # any input format: bags and frame folders too
 from demo2robot.matching.contact_transfer import CandidateMap, KeypointTransfer, candidate_maps, transfer_contact
@@ -374,10 +374,11 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
         # widen until something holds; at each radius a fingertip pinch before a grasp farther off
         gripper = setup.cal.gripper
         depths = (None, PINCH_DEPTH) if PINCH_DEPTH < gripper.tip_overshoot else (None,)
+        surface = grasp_surface(target, cal.table_z, gripper.finger_depth)
         for radius, contacts in ((0.02, 96), (0.03, 192), (0.045, 384)):
             config = GraspConfig(approach=[float(a) for a in approach], table_height=cal.table_z + 0.003,
                                  max_grasps=16, radius=radius, contacts=contacts, weight_approach=3.0)
-            pairs = antipodal_pairs(target, keypoint, gripper, config)  # the contact pairs, once per radius
+            pairs = antipodal_pairs(surface, keypoint, gripper, config)  # the contact pairs, once per radius
             for depth in depths:
                 # an arm cannot come in along the table top: the pre-grasp must stand clear of it
                 grasps = [g for g in posed_grasps(pairs, gripper, config.model_copy(update={"contact_depth": depth}))
