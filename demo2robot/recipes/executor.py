@@ -379,12 +379,13 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
             config = GraspConfig(approach=[float(a) for a in approach], table_height=cal.table_z + 0.003,
                                  max_grasps=16, radius=radius, contacts=contacts, weight_approach=3.0)
             pairs = antipodal_pairs(surface, keypoint, gripper, config)  # the contact pairs, once per radius
-            for depth in depths:
-                # an arm cannot come in along the table top: the pre-grasp must stand clear of it
-                grasps = [g for g in posed_grasps(pairs, gripper, config.model_copy(update={"contact_depth": depth}))
-                          if (g.pose[:3, 3] - step.pregrasp * g.pose[:3, 2])[2] > cal.table_z + PREGRASP_CLEARANCE]
-                if grasps:
-                    break
+            # both depths ranked together (a tie goes to the usual depth): a pinch on the stem had lost
+            # to a grasp beside it only for coming second
+            grasps = sorted((g for depth in depths
+                             for g in posed_grasps(pairs, gripper, config.model_copy(update={"contact_depth": depth}))
+                             # an arm cannot come in along the table top: the pre-grasp must stand clear of it
+                             if (g.pose[:3, 3] - step.pregrasp * g.pose[:3, 2])[2] > cal.table_z + PREGRASP_CLEARANCE),
+                            key=lambda g: g.score)
             if grasps:
                 break
         if not grasps:
