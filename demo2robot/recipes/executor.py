@@ -371,7 +371,7 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
     candidates: list[tuple[np.ndarray, Grasp | None]] = []
     if step.action == "grasp":
         grasps = []
-        # widen until something holds; at each radius a fingertip pinch before a grasp farther off
+        # widen until something holds; at each radius a fingertip pinch ranked with the usual depth
         gripper = setup.cal.gripper
         depths = (None, PINCH_DEPTH) if PINCH_DEPTH < gripper.tip_overshoot else (None,)
         surface = grasp_surface(target, cal.table_z, gripper.finger_depth)
