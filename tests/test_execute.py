@@ -202,18 +202,27 @@ def test_a_grasp_search_tries_a_pinch_before_a_wider_radius(monkeypatch):
         asked.append((config.radius, config.contact_depth))
         return []
 
-    monkeypatch.setattr(executor, "antipodal_pairs", lambda *a: None)
+    surfaces, sampled_on = [], []
+
+    def closed(mesh, table_z, reach):
+        surfaces.append((mesh, table_z, reach))
+        return "closed scan"
+
+    monkeypatch.setattr(executor, "grasp_surface", closed)
+    monkeypatch.setattr(executor, "antipodal_pairs", lambda mesh, *a: sampled_on.append(mesh))
     monkeypatch.setattr(executor, "posed_grasps", posed)
     step = load_recipe(ROOT / "recipes" / "peel_banana.yaml").steps[1]
     setup = SimpleNamespace(cal=SimpleNamespace(gripper=GripperModel()))
     with pytest.raises(PlanRejected, match="no force-closure grasp"):
-        executor._plan_step(step, setup, None, None, np.array([0.4, 0.0, 0.01]), SimpleNamespace(table_z=0.0), None, 0, 0.0)
+        executor._plan_step(step, setup, None, "scan", np.array([0.4, 0.0, 0.01]), SimpleNamespace(table_z=0.0), None, 0, 0.0)
+    # the pairs come from the scan closed down to the table, to the pads' length, once per step
+    assert surfaces == [("scan", 0.0, GripperModel().finger_depth)] and set(sampled_on) == {"closed scan"}
     pinch = executor.PINCH_DEPTH
     assert asked == [(0.02, None), (0.02, pinch), (0.03, None), (0.03, pinch), (0.045, None), (0.045, pinch)]
     asked.clear()  # a gripper whose contacts already sit within 2 mm of its tips gets no second pass
     setup.cal.gripper = GripperModel(tip_overshoot=0.001)
     with pytest.raises(PlanRejected):
-        executor._plan_step(step, setup, None, None, np.array([0.4, 0.0, 0.01]), SimpleNamespace(table_z=0.0), None, 0, 0.0)
+        executor._plan_step(step, setup, None, "scan", np.array([0.4, 0.0, 0.01]), SimpleNamespace(table_z=0.0), None, 0, 0.0)
     assert asked == [(0.02, None), (0.03, None), (0.045, None)]
 
 

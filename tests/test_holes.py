@@ -41,18 +41,24 @@ def test_small_holes_get_a_fan_and_high_rims_are_left_open():
 
 def test_a_rim_that_touches_itself_is_closed_with_pinched_walks():
     """A fused scan's jagged rim touches itself at vertices (two rim edges leave one vertex): a face
-    lost beside the rim does that here. Following one edge per vertex leaves a hole open; walking
-    every edge once closes the surface (no edge left with one face)."""
+    lost beside the rim does that here, a 3-edge hole sharing one vertex with the rim. Following one
+    edge per vertex leaves the underside open; walking every edge once, with the hole cut off where
+    the walk comes back to that vertex, skirts the rim, fans the hole and closes the surface, for
+    whichever of those faces is lost (the walk's order at the shared vertex must not matter)."""
     from demo2robot.geometry.holes import boundary_edges
 
     mesh = _open_hemisphere()
     rim = set(np.concatenate(boundary_loops(mesh.faces)).tolist())
     on_rim = np.isin(mesh.faces, list(rim)).sum(axis=1)
-    lost = int(np.flatnonzero(on_rim == 1)[0])  # a face with one corner on the rim
-    pinched = Mesh(mesh.vertices, np.delete(mesh.faces, lost, axis=0), mesh.vertex_colors)
     up = np.array([0, 0, 1.0])
-    assert len(boundary_edges(close_bottom(pinched, up, floor=0.0).faces)) > 0
-    closed = close_bottom(pinched, up, floor=0.0, pinched=True)
-    assert len(boundary_edges(closed.faces)) == 0
-    assert abs(closed.vertices[:, 2].min()) < 1e-12
-    assert closed.vertex_colors.shape == (closed.n_vertices, 3)
+    lost = np.flatnonzero(on_rim == 1)
+    assert len(lost) > 10
+    for k in lost:
+        pinched = Mesh(mesh.vertices, np.delete(mesh.faces, k, axis=0), mesh.vertex_colors)
+        assert len(boundary_edges(close_bottom(pinched, up, floor=0.0).faces)) > 0
+        loops = boundary_loops(pinched.faces, pinched=True)
+        assert sorted(len(loop) for loop in loops) == [3, len(rim)]
+        closed = close_bottom(pinched, up, floor=0.0, pinched=True)
+        tm = trimesh.Trimesh(closed.vertices, closed.faces, process=False)
+        assert tm.is_watertight and tm.volume > 0, k
+        assert closed.vertex_colors.shape == (closed.n_vertices, 3)

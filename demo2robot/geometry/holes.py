@@ -22,9 +22,10 @@ def boundary_loops(faces: np.ndarray, pinched: bool = False) -> list[np.ndarray]
     """Closed loops of edges used by one face only, as vertex index sequences in face order.
 
     `pinched`: a rim may touch itself at a vertex (a fused scan's jagged rim does: two boundary edges
-    leave it), so the edges are walked one at a time, each used once: every walk closes, and a loop
-    may pass such a vertex twice. Without it each vertex starts one edge and a walk that runs into a
-    vertex seen before is dropped (5 of 12 banana scans so kept their open underside)."""
+    leave it). Every edge is then walked once, and where a walk comes back to a vertex on its path the
+    cycle since then is cut off as a loop of its own: a hole beside the rim that shares one vertex
+    with it stays a hole, not a detour of the rim. Without it each vertex starts one edge and a walk
+    that runs into a vertex seen before is dropped (5 of 12 banana scans so kept their open underside)."""
     leaving: dict[int, list[int]] = {}
     for a, b in boundary_edges(faces):
         leaving.setdefault(int(a), []).append(int(b))
@@ -33,12 +34,21 @@ def boundary_loops(faces: np.ndarray, pinched: bool = False) -> list[np.ndarray]
     loops = []
     for start in list(leaving):
         while leaving[start]:
-            loop, v = [start], leaving[start].pop()
-            while v != start and leaving.get(v):
-                loop.append(v)
+            path, where, v = [start], {start: 0}, start
+            while leaving.get(v):
                 v = leaving[v].pop()
-            if v == start and len(loop) >= 3:  # a chain that does not close (non-manifold) stays open
-                loops.append(np.array(loop))
+                if v in where:  # back on the path: the cycle since then is closed
+                    i = where[v]
+                    cycle = path[i:]
+                    for u in cycle[1:]:
+                        del where[u]
+                    del path[i + 1:]
+                    if len(cycle) >= 3:
+                        loops.append(np.array(cycle))
+                else:
+                    where[v] = len(path)
+                    path.append(v)
+            # what is left of the path never closed (a non-manifold chain): it stays open
     return loops
 
 
@@ -90,18 +100,14 @@ def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_hei
             continue
         if h[loop].max() - floor > max_height:
             continue
-        # skirt: each rim vertex dropped onto the floor (once, if the loop passes it twice), quads
-        # between, a fan cap on the floor
-        first: dict[int, int] = {}  # rim vertex -> its drop's index, in the loop's order
-        at = np.array([first.setdefault(int(v), len(first)) for v in loop])
-        rim = np.fromiter(first, dtype=np.int64, count=len(first))
-        drop = mesh.vertices[rim] - (h[rim] - floor)[:, None] * up
+        # skirt: each rim vertex dropped onto the floor, quads between, a fan cap on the floor
+        drop = mesh.vertices[loop] - (h[loop] - floor)[:, None] * up
+        base = n + np.arange(len(loop))
         verts.append(drop)
         if colors is not None:
-            colors.append(mesh.vertex_colors[rim])
-        a2 = n + at
-        b2 = np.roll(a2, -1)
-        n += len(rim)
+            colors.append(mesh.vertex_colors[loop])
+        n += len(loop)
+        a2, b2 = base, np.roll(base, -1)
         skirt = np.concatenate([np.column_stack([b, a, a2]), np.column_stack([b, a2, b2])])
         faces.append(skirt)  # continues the surface's own orientation across the rim edges
         cap_centre = drop.mean(axis=0)
