@@ -68,12 +68,15 @@ def _first_edge_loops(nxt: dict[int, int]) -> list[np.ndarray]:
 
 
 def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_height: float = 0.025,
-                 small: int = 8, pinched: bool = False) -> Mesh:
+                 small: int = 8, pinched: bool = False, facing: float | None = None) -> Mesh:
     """Skirt and cap every boundary loop that lies wholly within `max_height` of the floor (the table
     top's height along `up`; default the mesh's lowest point), fan-fill every small hole (<= `small`
     edges). A rim that rises higher (petals, a bulging kettle seen from above) is left open: walls
     hung from it would invent large surfaces that the matcher would then take for real. `pinched`:
-    rims that touch themselves are closed too (boundary_loops)."""
+    rims that touch themselves are closed too (boundary_loops). `facing`: only a hole that faces the
+    floor is skirted, its loop's vector area (in face order: towards `up` for an open bottom) at least
+    this cosine from `up`; a fixed camera's one-sided scan is open towards the camera's far side, and
+    walls hung from that rim would run through the object."""
     up = np.asarray(up, float) / np.linalg.norm(up)
     h = mesh.vertices @ up
     floor = float(h.min()) if floor is None else float(floor)
@@ -100,6 +103,11 @@ def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_hei
             continue
         if h[loop].max() - floor > max_height:
             continue
+        if facing is not None:
+            rim = mesh.vertices[loop]
+            area = 0.5 * np.cross(rim, np.roll(rim, -1, axis=0)).sum(axis=0)
+            if area @ up < facing * np.linalg.norm(area):
+                continue
         # skirt: each rim vertex dropped onto the floor, quads between, a fan cap on the floor
         drop = mesh.vertices[loop] - (h[loop] - floor)[:, None] * up
         base = n + np.arange(len(loop))

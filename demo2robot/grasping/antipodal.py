@@ -201,8 +201,10 @@ def grasp_surface(mesh: Mesh, table_z: float, reach: float) -> Mesh:
     pads coming from above would close on its sides all the same. A wall hung under that rim gives
     them those sides; the fingertips stay above the table either way. The matcher keeps the fused
     surface: the same walls moved its keypoints (peel validation 4 -> 2 of 12). Rims up to `reach`
-    (the pads' length) above the table are closed: a lying banana's rose to 28 mm, over the fusion's 25."""
-    return close_bottom(mesh, np.array([0.0, 0.0, 1.0]), table_z, max_height=reach, pinched=True)
+    (the pads' length) above the table are closed: a lying banana's rose to 28 mm, over the fusion's 25;
+    only holes that face the table (within 60 degrees of straight down: a fixed camera's one-sided shoe
+    is open sideways, and walls from that rim had blocked every grasp on its heel)."""
+    return close_bottom(mesh, np.array([0.0, 0.0, 1.0]), table_z, max_height=reach, pinched=True, facing=0.5)
 
 
 def sample_grasps(mesh: Mesh, keypoint: np.ndarray, gripper: GripperModel = GripperModel(),
