@@ -62,3 +62,16 @@ def test_a_rim_that_touches_itself_is_closed_with_pinched_walks():
         tm = trimesh.Trimesh(closed.vertices, closed.faces, process=False)
         assert tm.is_watertight and tm.volume > 0, k
         assert closed.vertex_colors.shape == (closed.n_vertices, 3)
+
+
+def test_only_a_hole_facing_the_floor_is_skirted_when_asked():
+    """A dome open sideways (a fixed camera's one-sided scan) lying low: `facing` keeps walls from
+    being hung from its rim, which would run through the object; an open bottom is still closed."""
+    dome = _open_hemisphere(lift=0.0)
+    turn = trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0])[:3, :3]
+    side = Mesh(dome.vertices @ turn.T + [0, 0, 0.03], dome.faces, dome.vertex_colors)  # open towards -y or +y
+    up = np.array([0, 0, 1.0])
+    assert close_bottom(side, up, floor=0.0, max_height=0.09).n_faces > side.n_faces
+    assert close_bottom(side, up, floor=0.0, max_height=0.09, facing=0.5).n_faces == side.n_faces
+    lifted = _open_hemisphere()
+    assert close_bottom(lifted, up, floor=0.0, facing=0.5).n_faces > lifted.n_faces
