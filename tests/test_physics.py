@@ -143,6 +143,47 @@ def test_a_held_pen_keeps_the_set_grip_force_while_the_arm_turns_and_carries_it(
     assert np.min(forces) > 0.9 * grip, np.min(forces, axis=0)
 
 
+@pytest.mark.parametrize("noslip", [True, False])
+def test_a_pen_held_still_in_the_pads_does_not_creep_out(noslip, monkeypatch):
+    """The pen task's generated pen (14 cm, lying across the fingers) gripped 1.5 mm over its axis,
+    lifted and held still for 2 s: with the no-slip pass it stays put in the fingers (under 0.1 mm),
+    far inside the friction cone. Without it MuJoCo's soft contacts let it creep along the pads (0.55 mm
+    here; pen validation trials 5 and 6 slid 6 mm so while the wrist turned, and dropped the pen): the
+    check can fail."""
+    from demo2robot.physics import scene as physics_scene
+    from demo2robot.simulation.scene import build_object
+    from demo2robot.simulation.tasks import ObjectSpec
+    if not noslip:
+        monkeypatch.setattr(physics_scene, "NOSLIP_ITERATIONS", 0)
+    o = build_object(ObjectSpec("pen", "pen", 1, 0.14, yaw_deg=90.0))  # along y
+    T = np.eye(4)
+    T[:2, 3] = BOX_XY
+    pen = PhysicsObject("pen", "pen", o.vertices @ o.rest_pose[:3, :3].T, o.faces, T, o.labels, o.group_names)
+    setup, world, arm, move = _arm_over(pen)
+    grip = pen.vertices[o.labels == o.group_names.index("grip")] + [*BOX_XY, 0.0]
+    across = np.array([[1.0, 0, 0], [0, -1, 0], [0, 0, -1]])  # TCP z down, closing along x
+    at = np.array([grip[:, 0].mean(), grip[:, 1].mean(), grip[:, 2].max() / 2 + 0.0015])
+    q = move(world.arm_q("ur5"), [make_T(across, at + [0, 0, 0.1])])
+    q = move(q, interpolate(make_T(across, at + [0, 0, 0.1]), make_T(across, at), 6))
+    arm.gripper(0.008, expect_object=True)
+    move(q, interpolate(make_T(across, at), make_T(across, at + [0, 0, 0.1]), 6))
+    a = world.layout.arms["ur5"]
+
+    def pen_in_tcp():
+        T_tcp = make_T(world.data.site_xmat[a.tcp_site].reshape(3, 3), world.data.site_xpos[a.tcp_site])
+        return (np.linalg.inv(T_tcp) @ world.object_pose("pen"))[:3, 3]
+
+    before = pen_in_tcp()
+    arm.settle(world.arm_q("ur5"))
+    world.step(world.seconds(2.0))
+    crept = float(np.linalg.norm(pen_in_tcp() - before))
+    assert world.held_by("ur5") == "pen"
+    if noslip:
+        assert crept < 0.0001, crept
+    else:
+        assert crept > 0.0003, crept  # what the no-slip pass is for
+
+
 def test_pads_closing_off_square_on_a_pen_turn_it_square_as_the_planner_predicts():
     """A pen taken 15 degrees off square, 3 cm from its middle: the flat pads turn it about the
     approach until it lies along them (in MuJoCo as on a real jaw). grasping.squaring predicts that

@@ -5,7 +5,7 @@ and the objects as free bodies made of their convex parts.
 Contact and actuator settings are chosen so that a grasp the sampler calls good holds and a grasp off
 the object slips (tests/test_physics.py checks both directions):
 - elliptic friction cones with impratio 10: MuJoCo's recommended setting for grasping, where pyramidal
-  cones let held objects creep out of the fingers;
+  cones let held objects creep out of the fingers, and the no-slip pass against the creep left;
 - friction (MuJoCo takes the larger of two geoms' values): pads 1.0 (the 2F-85's silicone-like pads),
   objects 0.6, table 0.4; the pads get torsional friction (condim 4) so a held object resists turning
   about the closing axis as a pad's contact patch does;
@@ -48,6 +48,13 @@ SERVO_KP = (2.0e4, 2.0e4, 1.5e4, 3.0e3, 3.0e3, 2.0e3)  # N m / rad
 SERVO_KV = (400.0, 400.0, 300.0, 60.0, 60.0, 40.0)  # N m s / rad
 # stiffer than MuJoCo's default (0.02 s): pads squeezing at 100 N sink about 1 mm into an object, not 3
 CONTACT_SOLREF = (0.004, 1.0)
+# MuJoCo's soft contacts let a held object creep through the pads under loads far inside the friction
+# cone: a 20-30 g pen under 75 N a pad crept 1.3 mm/s along them as the arm lifted it (0.3 mm/s held
+# still: tests/test_physics.py), and out of them as the wrist turned it to point (pen validation
+# trials 5, 6). The no-slip pass
+# (a post-solve of the friction forces alone) removes that creep and keeps the cone: a grasp whose
+# forces leave the cone slips as before
+NOSLIP_ITERATIONS = 10
 ARMATURE = 0.1  # kg m^2: reflected rotor inertia, which also keeps the stiff servos stable at 1 ms
 # kg: the fingers' reflected drive inertia. The 2F-85 drives its fingers through a lead screw and nut,
 # which reflects a small motor's rotor as kg of mass (about 3 kg for 2e-7 kg m^2 on a 1.5 mm lead);
@@ -204,6 +211,7 @@ def build_scene(setups: dict[str, ArmSetup], home: dict[str, np.ndarray], object
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
     spec.option.impratio = 10.0
+    spec.option.noslip_iterations = NOSLIP_ITERATIONS
     spec.visual.global_.offwidth, spec.visual.global_.offheight = 640, 480
     world = spec.worldbody
     world.add_light(pos=[0, 0, 2.5], dir=[0, 0, -1], diffuse=[0.8, 0.8, 0.8])

@@ -23,7 +23,7 @@ def rest_transform(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
     # the rest pose depends on the contact model too
     key = content_key(v, f, version=SETTLE_VERSION, timestep=scene.TIMESTEP, solref=scene.CONTACT_SOLREF,
-                      friction=(scene.OBJECT_FRICTION, scene.TABLE_FRICTION), **COACD)
+                      friction=(scene.OBJECT_FRICTION, scene.TABLE_FRICTION), noslip=scene.NOSLIP_ITERATIONS, **COACD)
     return cached_arrays("settle", key, lambda: {"T": _settle(v, f)})["T"]
 
 

@@ -164,19 +164,45 @@ def held_tool_tip(carried: Carried, mesh: Mesh) -> np.ndarray:
     """The tip of a held tool in the TCP frame: its point farthest from the TCP (what sticks out of the
     fingers). `mesh`: the held object as scanned; `carried` says where it sits in the TCP frame (squared
     up by the pads: SceneState.step_done)."""
-    pts = transform(carried.T_tcp_object, mesh.vertices)
-    return pts[int(np.argmax(np.linalg.norm(pts, axis=1)))]
+    return _farthest(transform(carried.T_tcp_object, mesh.vertices))
 
 
-def tool_tip_of(step: Step, scene: SceneState, scan: Scan) -> np.ndarray | None:
-    """A `tool: held` poke's tool tip in the TCP frame (None for `tool: length`)."""
+def _farthest(points: np.ndarray) -> np.ndarray:
+    return points[int(np.argmax(np.linalg.norm(points, axis=1)))]
+
+
+def held_tool(step: Step, scene: SceneState, scan: Scan) -> Mesh | None:
+    """A `tool: held` poke's tool, the held object as scanned, in the TCP frame (None for `tool: length`)."""
     if step.tool != "held":
         return None
     if step.arm not in scene.held:
         raise PlanRejected(f"plan refused: step {step.name!r}: tool: held, but arm {step.arm} holds nothing when "
                            "the step starts (an earlier step of this arm must close on the tool)")
     held = scene.held[step.arm]
-    return held_tool_tip(held, scan.objects[held.index])
+    mesh = scan.objects[held.index]
+    return Mesh(transform(held.T_tcp_object, mesh.vertices), mesh.faces)
+
+
+def tool_tip_of(step: Step, scene: SceneState, scan: Scan) -> np.ndarray | None:
+    """A `tool: held` poke's tool tip in the TCP frame (None for `tool: length`)."""
+    tool = held_tool(step, scene, scan)
+    return None if tool is None else _farthest(tool.vertices)
+
+
+def touching(T_goal: np.ndarray, tool: Mesh, target: Mesh, approach: np.ndarray, travel: float) -> np.ndarray:
+    """`T_goal` (a poke's TCP with the tool's tip on the keypoint) moved back along the approach to where
+    the held `tool` (TCP frame), coming `travel` along it from the pre-grasp, first touches the `target`:
+    the tip is one point of the tool, and another part of it may meet the object first."""
+    from demo2robot.robot.touch import travel_to_touch
+    a = _unit(approach)
+    at_goal = transform(T_goal, tool.vertices)
+    # cast from where the whole tool lies before the target along the approach (a ray that starts
+    # inside a mesh finds the face it leaves by): the pre-grasp, or farther back under an overhang
+    back = max(travel, float((at_goal @ a).max() - (target.vertices @ a).min()) + 1e-3)
+    free = travel_to_touch(Mesh(at_goal - back * a, tool.faces), target, a, back)
+    out = T_goal.copy()
+    out[:3, 3] -= (back - free) * a
+    return out
 
 
 def tool_pose(keypoint: np.ndarray, approach: np.ndarray, tip: np.ndarray, roll_deg: float) -> np.ndarray:
@@ -327,7 +353,7 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         origins = {p.step.name: transform(scene.obstacles[p.target_object].pose, p.keypoint) for p in steps}
         try:
             sp = _plan_step(step, setup, state[step.arm], goal_target, goal_keypoint, cal, workspace, t_index, clock,
-                            resting, scene.for_arm(step.arm), carried_check, tool_tip_of(step, scene, scan), origins)
+                            resting, scene.for_arm(step.arm), carried_check, held_tool(step, scene, scan), origins)
         except PlanRejected as exc:
             # where the keypoints went, so that an evaluation can tell a bad keypoint from a bad plan
             exc.keypoints = transferred
@@ -362,11 +388,11 @@ def _event_sample(sp: StepPlan, kind: str) -> int | None:
 
 def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoint: np.ndarray, cal: Calibration,
                workspace, t_index: int, start: float, resting: list | None = None,
-               obstacles: list | None = None, carried_check=None, tool_tip: np.ndarray | None = None,
+               obstacles: list | None = None, carried_check=None, tool: Mesh | None = None,
                origins: dict[str, np.ndarray] | None = None) -> StepPlan:
     """The first grasp (best ranked) whose whole motion passes every check; each rejected grasp's
-    reason is kept, and the first one is reported if none passes. `tool_tip`: a poke's tool tip in the
-    TCP frame (tool: held), else the tip is tool_length along the approach."""
+    reason is kept, and the first one is reported if none passes. `tool`: a poke's held tool in the TCP
+    frame (tool: held), its tip put on the keypoint; else the tip is tool_length along the approach."""
     approach = _approach_of(step)
     candidates: list[tuple[np.ndarray, Grasp | None]] = []
     if step.action == "grasp":
@@ -397,11 +423,13 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
     else:  # poke: the held tool's tip at the keypoint, coming along the approach
         a = approach / np.linalg.norm(approach)
         # the roll about the tool axis is free: another roll may keep the approach on one IK branch
-        if tool_tip is None:
+        if tool is None:
             T = _pose_from_approach(keypoint - a * step.tool_length, a)
             candidates = [(_rolled(T, deg), None) for deg in POKE_ROLLS_DEG]
-        else:
-            candidates = [(tool_pose(keypoint, a, tool_tip, deg), None) for deg in POKE_ROLLS_DEG]
+        else:  # the tip on the keypoint, or short of it where the rest of the tool touches first
+            tip = _farthest(tool.vertices)
+            candidates = [(touching(tool_pose(keypoint, a, tip, deg), tool, target, a, step.pregrasp), None)
+                          for deg in POKE_ROLLS_DEG]
     reasons = []
     for T_goal, grasp in candidates:
         # a joint move that sweeps through a collision gets a detour, then another IK branch at the pre-grasp
