@@ -51,9 +51,8 @@ CONTACT_SOLREF = (0.004, 1.0)
 # MuJoCo's soft contacts let a held object creep through the pads under loads far inside the friction
 # cone: a 20-30 g pen under 75 N a pad crept 1.3 mm/s along them as the arm lifted it (0.3 mm/s held
 # still: tests/test_physics.py), and out of them as the wrist turned it to point (pen validation
-# trials 5, 6). The no-slip pass
-# (a post-solve of the friction forces alone) removes that creep and keeps the cone: a grasp whose
-# forces leave the cone slips as before
+# trials 5, 6). The no-slip pass, a post-solve of the friction forces alone within the same cones,
+# removes that creep; a load past the cone still slips
 NOSLIP_ITERATIONS = 10
 ARMATURE = 0.1  # kg m^2: reflected rotor inertia, which also keeps the stiff servos stable at 1 ms
 # kg: the fingers' reflected drive inertia. The 2F-85 drives its fingers through a lead screw and nut,

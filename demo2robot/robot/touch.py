@@ -3,8 +3,8 @@ triangle meshes, open3d's BVH ray casting): where an open-loop poke must stop.
 
 A poke that puts the tool's tip point on the keypoint ignores the rest of the tool: a held pen's end
 is a disc about 16 mm across, and coming down on a keypoint on the side of a lying pen its rim met the
-pen's top first, 60 N of a stiff arm pushing on a 20-30 g object, which then rolled 2-4 cm away
-before the second poke (validation trials 6 and 7 of the pen task).
+pen's top first, up to 60 N of a stiff arm pushing on a 20-30 g object, which then rolled 1.7-2.3 cm
+away before the second poke (validation trials 6 and 7 of the pen task).
 
 Rays start at vertices only: where two coarse edges cross with no vertex of either over the other the
 contact is missed (on the pen task's scans, edges 2 mm in the median, at most 0.23 mm short)."""
