@@ -264,16 +264,24 @@ def test_a_held_tool_pokes_with_its_far_end_turned_along_the_approach():
 
     from demo2robot.geometry.mesh import Mesh
     from demo2robot.geometry.rigid import make_T, transform
-    from demo2robot.recipes.executor import held_tool_tip, tool_pose
+    from demo2robot.perception.scan import Scan
+    from demo2robot.recipes.executor import held_tool, tool_pose, tool_tip
     from demo2robot.recipes.schema import Step
-    from demo2robot.robot.obstacles import Carried
+    from demo2robot.robot.obstacles import Carried, SceneState
+    from demo2robot.robot.safety import PlanRejected
     # a pen 12 cm long lying along the TCP's y axis (across the closing axis x), held 2 cm from its back
     pen = Mesh(np.array([[0.0, y, z] for y in np.linspace(-0.02, 0.10, 13) for z in (-0.004, 0.004)]),
                np.zeros((0, 3), np.int64))
     T_world_tcp = make_T(np.diag([1.0, -1.0, -1.0]), np.array([0.3, 0.1, 0.2]))  # pointing down, as grasped
     world_pen = Mesh(transform(T_world_tcp, pen.vertices), pen.faces)
     held = Carried(None, 0, np.linalg.inv(T_world_tcp))  # the pen has not moved since the scan
-    tip = held_tool_tip(held, world_pen)
+    # in a plan: the arm's held object from the scene state, or a one-line refusal when it holds nothing
+    step = Step(name="poke", arm="ur5", action="poke", contact=1, tool="held")
+    scene, scan = SceneState([None]), Scan("t", "world", [world_pen], [np.eye(4)], np.zeros(3))
+    with pytest.raises(PlanRejected, match="step 'poke': tool: held, but arm ur5 holds nothing"):
+        held_tool(step, scene, scan)
+    scene.held["ur5"] = held
+    tip = tool_tip(held_tool(step, scene, scan))
     np.testing.assert_allclose(np.abs(tip), [0.0, 0.10, 0.004], atol=1e-12)
     keypoint, approach = np.array([0.45, -0.05, 0.06]), np.array([0.0, 0.0, -1.0])
     poses = [tool_pose(keypoint, approach, tip, deg) for deg in (0.0, 90.0)]
@@ -282,24 +290,13 @@ def test_a_held_tool_pokes_with_its_far_end_turned_along_the_approach():
         np.testing.assert_allclose(T[:3, :3] @ tip / np.linalg.norm(tip), approach, atol=1e-12)  # pointing in
         np.testing.assert_allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-12)
     assert abs(poses[0][:3, 0] @ poses[1][:3, 0]) < 0.5  # the roll turns about the tool's axis (x is across it)
-    # in a plan: the arm's held object from the scene state, or a one-line refusal when it holds nothing
-    from demo2robot.perception.scan import Scan
-    from demo2robot.recipes.executor import tool_tip_of
-    from demo2robot.robot.obstacles import SceneState
-    from demo2robot.robot.safety import PlanRejected
-    step = Step(name="poke", arm="ur5", action="poke", contact=1, tool="held")
-    scene, scan = SceneState([None]), Scan("t", "world", [world_pen], [np.eye(4)], np.zeros(3))
-    with pytest.raises(PlanRejected, match="step 'poke': tool: held, but arm ur5 holds nothing"):
-        tool_tip_of(step, scene, scan)
-    scene.held["ur5"] = held
-    np.testing.assert_allclose(tool_tip_of(step, scene, scan), tip)
     # held as the pads left it (squared up: SceneState.step_done): the tip is the turned pen's end
     c, s15 = np.cos(np.radians(15.0)), np.sin(np.radians(15.0))
     turn = make_T(np.array([[c, -s15, 0.0], [s15, c, 0.0], [0.0, 0.0, 1.0]]))
     scene.held["ur5"] = Carried(None, 0, turn @ held.T_tcp_object)
-    np.testing.assert_allclose(tool_tip_of(step, scene, scan), turn[:3, :3] @ tip, atol=1e-12)
+    np.testing.assert_allclose(tool_tip(held_tool(step, scene, scan)), turn[:3, :3] @ tip, atol=1e-12)
     scene.held["ur5"] = held
-    assert tool_tip_of(step.model_copy(update={"tool": "length"}), scene, scan) is None
+    assert held_tool(step.model_copy(update={"tool": "length"}), scene, scan) is None
     with pytest.raises(pydantic.ValidationError, match="tool_length is for tool: length"):
         Step(name="poke", arm="ur5", action="poke", contact=1, tool="held", tool_length=0.05)
     with pytest.raises(pydantic.ValidationError, match="tool: held is for action: poke"):

@@ -6,7 +6,7 @@ import trimesh
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import make_T, transform
 from demo2robot.recipes.executor import touching, tool_pose
-from demo2robot.robot.touch import travel_to_touch
+from demo2robot.robot.touch import Touch, travel_to_touch
 
 DOWN = np.array([0.0, 0.0, -1.0])
 
@@ -72,7 +72,7 @@ def test_a_poke_with_a_held_disc_stops_where_its_rim_meets_a_lying_pen():
     target, tool = _mesh(lying), _held_pen()
     tip = np.array([0.0, 0.10, 0.0])  # the end's centre
     T_goal = tool_pose(keypoint, DOWN, tip, 0.0)
-    T = touching(T_goal, tool, target, DOWN, travel=0.05)
+    T = touching(T_goal, Touch(tool, target), DOWN, travel=0.05)
     lift = T[2, 3] - T_goal[2, 3]
     # the disc's face comes down on the pen's top (it reaches past the axis)
     assert abs(lift - (2 * R_PEN - keypoint[2])) < 0.0005, lift
@@ -83,14 +83,14 @@ def test_a_poke_with_a_held_disc_stops_where_its_rim_meets_a_lying_pen():
     needle_tm.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0]))  # tip at +y
     needle = _mesh(needle_tm)
     T_goal = tool_pose(keypoint, DOWN, needle.vertices[np.argmax(needle.vertices[:, 1])], 0.0)
-    lifted = touching(T_goal, needle, target, DOWN, travel=0.05)[2, 3] - T_goal[2, 3]
+    lifted = touching(T_goal, Touch(needle, target), DOWN, travel=0.05)[2, 3] - T_goal[2, 3]
     assert abs(lifted) < 0.0005, lifted
     # with the tool at the touching pose nothing of it is inside the pen
     inside = trimesh.Trimesh(lying.vertices, lying.faces).contains(transform(T, tool.vertices))
     assert not inside.any()
     # a tool that would start inside the target (a pre-grasp shorter than the pen is high) is still
     # stopped on its top: the cast starts where the whole tool is above it
-    T_short = touching(tool_pose(keypoint, DOWN, tip, 0.0), tool, target, DOWN, travel=0.002)
+    T_short = touching(tool_pose(keypoint, DOWN, tip, 0.0), Touch(tool, target), DOWN, travel=0.002)
     np.testing.assert_allclose(T_short, T, atol=1e-6)
 
 

@@ -20,7 +20,8 @@ class SurfacePoints:
         return faces[self.face_ids, np.argmax(self.bary, axis=1)]
 
 
-def closest_points(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray) -> SurfacePoints:
+def raycasting_scene(vertices: np.ndarray, faces: np.ndarray):
+    """open3d's RaycastingScene (a BVH) over one triangle mesh."""
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
@@ -28,6 +29,21 @@ def closest_points(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray)
         o3d.core.Tensor(np.ascontiguousarray(vertices, dtype=np.float32)),
         o3d.core.Tensor(np.ascontiguousarray(faces, dtype=np.uint32)),
     )
+    return scene
+
+
+def ray_distances(scene, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
+    """Distance along each ray to the first face it meets (inf where it meets none)."""
+    import open3d as o3d
+
+    rays = np.hstack([origins, np.broadcast_to(directions, np.shape(origins))]).astype(np.float32)
+    return scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64)
+
+
+def closest_points(vertices: np.ndarray, faces: np.ndarray, queries: np.ndarray) -> SurfacePoints:
+    import open3d as o3d
+
+    scene = raycasting_scene(vertices, faces)
     result = scene.compute_closest_points(o3d.core.Tensor(np.ascontiguousarray(queries, dtype=np.float32)))
     face_ids = result["primitive_ids"].numpy().astype(np.int64)
     uv = result["primitive_uvs"].numpy().astype(np.float64)

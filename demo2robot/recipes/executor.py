@@ -33,6 +33,7 @@ from demo2robot.robot.clearance import check_arm_clearance
 from demo2robot.robot.obstacles import Carried, SceneState, check_carried, check_scene, scene_obstacles
 from demo2robot.robot.planner import ArmSetup, arm_setup, ik_chain, interpolate, timed_chain, workspace_of
 from demo2robot.robot.safety import CollisionRejected, PlanRejected, check_trajectory
+from demo2robot.robot.touch import Touch
 from demo2robot.robot.trajectory import JointTrajectory
 
 log = logging.getLogger("demo2robot")
@@ -160,19 +161,14 @@ def _unit(v) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-def held_tool_tip(carried: Carried, mesh: Mesh) -> np.ndarray:
-    """The tip of a held tool in the TCP frame: its point farthest from the TCP (what sticks out of the
-    fingers). `mesh`: the held object as scanned; `carried` says where it sits in the TCP frame (squared
-    up by the pads: SceneState.step_done)."""
-    return _farthest(transform(carried.T_tcp_object, mesh.vertices))
-
-
-def _farthest(points: np.ndarray) -> np.ndarray:
-    return points[int(np.argmax(np.linalg.norm(points, axis=1)))]
+def tool_tip(tool: Mesh) -> np.ndarray:
+    """The tip of a held tool (TCP frame): its point farthest from the TCP (what sticks out of the fingers)."""
+    return tool.vertices[int(np.argmax(np.linalg.norm(tool.vertices, axis=1)))]
 
 
 def held_tool(step: Step, scene: SceneState, scan: Scan) -> Mesh | None:
-    """A `tool: held` poke's tool, the held object as scanned, in the TCP frame (None for `tool: length`)."""
+    """A `tool: held` poke's tool, the held object as scanned, in the TCP frame where the pads left it
+    (squared up: SceneState.step_done); None for `tool: length`."""
     if step.tool != "held":
         return None
     if step.arm not in scene.held:
@@ -183,25 +179,19 @@ def held_tool(step: Step, scene: SceneState, scan: Scan) -> Mesh | None:
     return Mesh(transform(held.T_tcp_object, mesh.vertices), mesh.faces)
 
 
-def tool_tip_of(step: Step, scene: SceneState, scan: Scan) -> np.ndarray | None:
-    """A `tool: held` poke's tool tip in the TCP frame (None for `tool: length`)."""
-    tool = held_tool(step, scene, scan)
-    return None if tool is None else _farthest(tool.vertices)
-
-
-def touching(T_goal: np.ndarray, tool: Mesh, target: Mesh, approach: np.ndarray, travel: float) -> np.ndarray:
+def touching(T_goal: np.ndarray, touch: Touch, approach: np.ndarray, travel: float) -> np.ndarray:
     """`T_goal` (a poke's TCP with the tool's tip on the keypoint) moved back along the approach to where
-    the held `tool` (TCP frame), coming `travel` along it from the pre-grasp, first touches the `target`:
-    the tip is one point of the tool, and another part of it may meet the object first."""
-    from demo2robot.robot.touch import travel_to_touch
+    the held tool (`touch.tool`, TCP frame), coming `travel` along it from the pre-grasp, first touches
+    `touch.target`: the tip is one point of the tool, and another part of it may meet the object first."""
     a = _unit(approach)
-    at_goal = transform(T_goal, tool.vertices)
     # cast from where the whole tool lies before the target along the approach (a ray that starts
     # inside a mesh finds the face it leaves by): the pre-grasp, or farther back under an overhang
-    back = max(travel, float((at_goal @ a).max() - (target.vertices @ a).min()) + 1e-3)
-    free = travel_to_touch(Mesh(at_goal - back * a, tool.faces), target, a, back)
+    deepest = float((transform(T_goal, touch.tool.vertices) @ a).max())
+    back = max(travel, deepest - float((touch.target.vertices @ a).min()) + 1e-3)
+    start = T_goal.copy()
+    start[:3, 3] -= back * a
     out = T_goal.copy()
-    out[:3, 3] -= (back - free) * a
+    out[:3, 3] -= (back - touch.travel(start, a, back)) * a
     return out
 
 
@@ -427,8 +417,8 @@ def _plan_step(step: Step, setup: ArmSetup, q0: np.ndarray, target: Mesh, keypoi
             T = _pose_from_approach(keypoint - a * step.tool_length, a)
             candidates = [(_rolled(T, deg), None) for deg in POKE_ROLLS_DEG]
         else:  # the tip on the keypoint, or short of it where the rest of the tool touches first
-            tip = _farthest(tool.vertices)
-            candidates = [(touching(tool_pose(keypoint, a, tip, deg), tool, target, a, step.pregrasp), None)
+            tip, touch = tool_tip(tool), Touch(tool, target)
+            candidates = [(touching(tool_pose(keypoint, a, tip, deg), touch, a, step.pregrasp), None)
                           for deg in POKE_ROLLS_DEG]
     reasons = []
     for T_goal, grasp in candidates:

@@ -14,26 +14,35 @@ from __future__ import annotations
 import numpy as np
 
 from demo2robot.geometry.mesh import Mesh
+from demo2robot.geometry.rigid import transform
+from demo2robot.geometry.surface import ray_distances, raycasting_scene
 
 
-def _hits(mesh: Mesh, origins: np.ndarray, direction: np.ndarray) -> np.ndarray:
-    """Distance along `direction` from each origin to the first face of `mesh` it meets (inf: none)."""
-    import open3d as o3d
-    if len(origins) == 0 or len(mesh.faces) == 0:
-        return np.full(len(origins), np.inf)
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
-                        o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)))
-    rays = np.hstack([origins, np.broadcast_to(direction, origins.shape)]).astype(np.float32)
-    return scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy().astype(np.float64)
+class Touch:
+    """A tool (in its own frame) and a target (world), each ray-cast scene built once for every pose of
+    the tool that a poke tries."""
+
+    def __init__(self, tool: Mesh, target: Mesh):
+        self.tool, self.target = tool, target
+        self._tool = raycasting_scene(tool.vertices, tool.faces) if len(tool.faces) else None
+        self._target = raycasting_scene(target.vertices, target.faces) if len(target.faces) else None
+
+    def travel(self, T_world_tool: np.ndarray, direction: np.ndarray, limit: float) -> float:
+        """m the tool, posed at T_world_tool, moves along `direction` (world) before its surface first
+        meets the target's, at most `limit`. Rays both ways (tool vertices forward onto the target,
+        target vertices backward onto the tool, in the tool's frame), so neither mesh's coarse triangles
+        let the other's corners pass."""
+        d = np.asarray(direction, float)
+        d = d / np.linalg.norm(d)
+        R, t = T_world_tool[:3, :3], T_world_tool[:3, 3]
+        best = float(limit)
+        if self._target is not None and len(self.tool.vertices):
+            best = min(best, ray_distances(self._target, transform(T_world_tool, self.tool.vertices), d).min())
+        if self._tool is not None and len(self.target.vertices):
+            best = min(best, ray_distances(self._tool, (self.target.vertices - t) @ R, -(R.T @ d)).min())
+        return float(best)
 
 
 def travel_to_touch(tool: Mesh, target: Mesh, direction: np.ndarray, limit: float) -> float:
-    """m the `tool` (world, at the start of the motion) moves along `direction` before its surface first
-    meets the `target`'s, at most `limit`. Rays both ways (tool vertices forward onto the target, target
-    vertices backward onto the tool), so neither mesh's coarse triangles let the other's corners pass."""
-    d = np.asarray(direction, float)
-    d = d / np.linalg.norm(d)
-    forward = _hits(target, tool.vertices, d)
-    backward = _hits(tool, target.vertices, -d)
-    return float(min(limit, forward.min(initial=np.inf), backward.min(initial=np.inf)))
+    """Touch.travel for a tool already placed in the world."""
+    return Touch(tool, target).travel(np.eye(4), direction, limit)
