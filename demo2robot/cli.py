@@ -522,11 +522,12 @@ def bench(
     instances: int = typer.Option(8, metavar="N", help="synthetic instances per category"),
     trials: Optional[int] = typer.Option(None, metavar="N", help="tasks: trials per task (default 10; 3 with --quick)"),
     tasks: Optional[str] = typer.Option(None, metavar="A,B", help="tasks: comma-separated task names (default: all six)"),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", metavar="N", help="tasks: trials run at once, each in its own process (default: one per core, 2 GiB of memory each); outcomes do not depend on it"),
 ) -> None:
     """Score correspondence methods on a suite: Err and AUC per category, All, Held-out. With --suite
     tasks: the simulated task success rate per task, with each failure put down to a stage."""
     if suite == "tasks" and pairs is None:
-        return _bench_tasks(tasks, trials or (3 if quick else 10), seed, json_out, markdown_out)
+        return _bench_tasks(tasks, trials or (3 if quick else 10), seed, json_out, markdown_out, jobs)
     from demo2robot.datasets.densecorr3d import DenseCorr3D
     from demo2robot.datasets.synthetic.generate import generate_dataset
     from demo2robot.evaluation.bench import QUICK_CATEGORIES, QUICK_INSTANCES, run_dataset, run_pairs
@@ -588,9 +589,9 @@ def bench(
 
 
 def _bench_tasks(tasks: Optional[str], trials: int, seed: int, json_out: Optional[Path],
-                 markdown_out: Optional[Path]) -> None:
+                 markdown_out: Optional[Path], jobs: Optional[int]) -> None:
     from demo2robot.evaluation.report import write_text
-    from demo2robot.evaluation.tasks_bench import markdown, rich_table, run_suite, write_report
+    from demo2robot.evaluation.tasks_bench import default_jobs, markdown, rich_table, run_suite, write_report
     from demo2robot.simulation.tasks import TASKS
     names = _csv(tasks) or list(TASKS)
     unknown = [n for n in names if n not in TASKS]
@@ -598,16 +599,20 @@ def _bench_tasks(tasks: Optional[str], trials: int, seed: int, json_out: Optiona
         raise InputError(None, f"--tasks: unknown task {unknown[0]!r} (known: {', '.join(TASKS)})")
     if trials < 1:
         raise InputError(None, "--trials must be at least 1")
+    if jobs is not None and jobs < 1:
+        raise InputError(None, "--jobs must be at least 1")
+    jobs = min(jobs or default_jobs(), trials * len(names))
     for path, suffix in ((json_out, ".json"), (markdown_out, ".md")):
         if path is not None:
             _check_output(path, suffix)
     t0 = time.perf_counter()
     with counter_progress("bench --suite tasks") as report:
-        suite = run_suite(names, trials, seed, report)
+        suite = run_suite(names, trials, seed, report, jobs)
     data = suite.report()
     data["seconds"] = round(time.perf_counter() - t0, 1)
+    data["jobs"] = jobs
     Console(width=max(err.width, 110)).print(rich_table(data))
-    err.print(f"{data['seconds']:.0f} s in all; physics stepped at {data['overall']['physics_realtime_factor']}x real time")
+    err.print(f"{data['seconds']:.0f} s in all, {jobs} trial(s) at a time; physics stepped at {data['overall']['physics_realtime_factor']}x real time")
     if json_out:
         typer.echo(f"json: {write_report(data, json_out)}")
     if markdown_out:

@@ -561,6 +561,33 @@ def test_the_stage_cache_misses_on_any_change_of_input_settings_or_code(tmp_path
     assert stage_cache.cached_stage("demo", [rec], "cfg", compute)[1] is False
 
 
+def test_a_stage_computed_by_two_at_once_is_computed_once(tmp_path, monkeypatch):
+    """Parallel bench trials on one demo: the second waits for the first's entry (the lock is a
+    flock per open file, so two threads contend as two processes do)."""
+    import threading
+    import time as _time
+
+    from demo2robot.recipes import stage_cache
+    monkeypatch.setenv("DEMO2ROBOT_CACHE", str(tmp_path / "cache"))
+    calls, results = [], []
+
+    def compute():
+        calls.append(1)
+        _time.sleep(0.5)
+        return {"n": len(calls)}
+
+    def worker():
+        results.append(stage_cache.cached_stage("demo", [np.zeros(3)], "cfg", compute))
+    threads = [threading.Thread(target=worker) for _ in range(2)]
+    for t in threads:
+        t.start()
+        _time.sleep(0.05)
+    for t in threads:
+        t.join()
+    assert len(calls) == 1
+    assert sorted(r[1] for r in results) == [False, True] and all(r[0] == {"n": 1} for r in results)
+
+
 def test_a_recipe_can_name_a_processed_demo_folder_and_a_scanned_mesh(tmp_path_factory):
     """demo: the folder `demo` wrote, target: the PLY `scan` wrote (its header names its frame): no
     perception runs, and the plan puts the keypoints where the recordings put them. A mesh without a

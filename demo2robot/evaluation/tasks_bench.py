@@ -17,9 +17,13 @@ A failed trial is put down to the first stage that went wrong:
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
 import tempfile
 import time
 import zlib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -32,6 +36,7 @@ CAUSES = ("perception", "matching", "plan", "grasp", "physics")
 SHIFT = 0.05  # m: the whole group moves this far at most along x and y
 YAW = 30.0  # deg: each object turns this far at most from the recipe's scene
 GRASP_KINDS = {"lifted", "held_by", "placed"}
+WORKER_GIB = 2.0  # a worker's memory: measured peak 1.1 GiB over a quick suite (RESULTS, stop 35), with room
 
 
 @dataclass
@@ -44,6 +49,7 @@ class Trial:
     seconds: float
     sim_seconds: float = 0.0
     step_seconds: float = 0.0  # wall time in mj_step
+    peak_gib: float = 0.0  # the process's peak resident memory so far (a worker's, with --jobs)
 
 
 @dataclass
@@ -142,17 +148,80 @@ def _first_miss(task: str, target: Path, keypoints: list[dict]) -> tuple[str, st
     return None
 
 
-def run_suite(tasks: list[str], trials: int, seed: int, progress=None) -> TaskSuite:
-    suite = TaskSuite()
-    cal_cache: dict = {}
+def default_jobs() -> int:
+    """Trials at once: one per core (a trial keeps about one core busy), but never two on one core's
+    worth of memory: WORKER_GIB each."""
+    cores = _cores()
+    try:
+        gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    except (ValueError, OSError, AttributeError):
+        gib = WORKER_GIB * cores
+    return max(1, min(cores, int(gib // WORKER_GIB)))
+
+
+def _cores() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def run_suite(tasks: list[str], trials: int, seed: int, progress=None, jobs: int = 1) -> TaskSuite:
+    """Every (task, trial), `jobs` at a time; the report lists them task by task whatever the order
+    they finished in. A trial's outcome depends only on (task, trial, seed)."""
+    # trial-major: the first workers start on different tasks, so none waits for another's demo stage
+    order = [(task, k) for k in range(trials) for task in tasks]
+    done: dict[tuple[str, int], Trial] = {}
     with tempfile.TemporaryDirectory(prefix="demo2robot-tasks-") as tmp:
-        for task in tasks:
-            for k in range(trials):
+        if jobs <= 1:
+            for i, (task, k) in enumerate(order):
                 if progress:
-                    progress(f"{task} trial {k + 1}/{trials}")
-                suite.trials.append(run_trial(task, k, seed, Path(tmp), cal_cache))
-                Path(tmp, f"{task}_{k}_target.mcap").unlink(missing_ok=True)
-    return suite
+                    progress(f"{task} trial {k + 1}/{trials} ({i}/{len(order)} done)")
+                done[task, k] = _trial_job(task, k, seed, tmp)
+        else:
+            with _threads_per_worker(max(1, _cores() // jobs)), ProcessPoolExecutor(
+                    jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+                # spawn, not fork: torch's and open3d's thread pools do not survive a fork
+                futures = {pool.submit(_trial_job, task, k, seed, tmp): (task, k) for task, k in order}
+                if progress:
+                    progress(f"{len(order)} trials, {jobs} at a time (0 done)")
+                for future in as_completed(futures):
+                    done[futures[future]] = future.result()
+                    if progress:
+                        task, k = futures[future]
+                        progress(f"{task} trial {k + 1}/{trials} finished ({len(done)}/{len(order)} done)")
+    return TaskSuite([done[task, k] for task in tasks for k in range(trials)])
+
+
+_CALIBRATIONS: dict = {}  # per process: a worker loads each task's calibration once
+
+
+def _trial_job(task: str, trial: int, seed: int, tmp: str) -> Trial:
+    try:
+        result = run_trial(task, trial, seed, Path(tmp), _CALIBRATIONS)
+        try:
+            import resource
+            result.peak_gib = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, 2)  # kB on Linux
+        except ImportError:
+            pass
+        return result
+    finally:
+        Path(tmp, f"{task}_{trial}_target.mcap").unlink(missing_ok=True)
+
+
+@contextmanager
+def _threads_per_worker(n: int):
+    """Workers inherit the environment at spawn: cap each one's BLAS / OpenMP pools at n threads so
+    that jobs x threads does not oversubscribe the cores (spinning OpenMP threads on a shared core
+    cost more than they win)."""
+    names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    saved = {name: os.environ.get(name) for name in names}
+    os.environ.update({name: str(n) for name in names})
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def table_rows(report: dict) -> list[list[str]]:

@@ -11,6 +11,7 @@ import logging
 import os
 import pickle
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, TypeVar
 
@@ -86,15 +87,38 @@ def cached_stage(kind: str, inputs: list, settings: object, compute: Callable[[]
     kept = _read(path)
     if kept is not None:  # no stage's result is None
         return kept, True
-    value = compute()
     if path is None:
-        return value, False
+        return compute(), False
+    with _computing(path):
+        kept = _read(path)  # another process may have kept it while this one waited
+        if kept is not None:
+            return kept, True
+        value = compute()
+        try:
+            fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+            with os.fdopen(fd, "wb") as fh:
+                pickle.dump(value, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)  # readers never see a half-written entry
+        except (OSError, pickle.PicklingError, TypeError, AttributeError):
+            log.info("could not keep the %s stage in the cache (%s)", kind, path.parent.parent.parent)
+    return value, False
+
+
+@contextmanager
+def _computing(path: Path):
+    """Hold the entry's lock file while computing it: a second process (parallel bench trials on one
+    demo) waits for the first's result instead of repeating minutes of perception. Without a writable
+    folder or flock, there is no lock and at worst the work is done twice."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-        with os.fdopen(fd, "wb") as fh:
-            pickle.dump(value, fh, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)  # readers never see a half-written entry
-    except (OSError, pickle.PicklingError, TypeError, AttributeError):
-        log.info("could not keep the %s stage in the cache (%s)", kind, path.parent.parent.parent)
-    return value, False
+        fh = open(path.with_suffix(".lock"), "a")
+    except OSError:
+        yield
+        return
+    with fh:
+        try:
+            import fcntl
+            fcntl.flock(fh, fcntl.LOCK_EX)  # released when the file closes, or the process dies
+        except (ImportError, OSError):
+            pass
+        yield
