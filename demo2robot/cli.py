@@ -522,7 +522,7 @@ def bench(
     instances: int = typer.Option(8, metavar="N", help="synthetic instances per category"),
     trials: Optional[int] = typer.Option(None, metavar="N", help="tasks: trials per task (default 10; 3 with --quick)"),
     tasks: Optional[str] = typer.Option(None, metavar="A,B", help="tasks: comma-separated task names (default: all six)"),
-    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", metavar="N", help="tasks: trials run at once, each in its own process (default: one per core, 2 GiB of memory each); outcomes do not depend on it"),
+    jobs: Optional[int] = typer.Option(None, "--jobs", "-j", metavar="N", help="tasks: trials run at once, each in its own process (default: one per core, 2 GiB of memory each; --jobs 1 reproduces a serial run exactly)"),
 ) -> None:
     """Score correspondence methods on a suite: Err and AUC per category, All, Held-out. With --suite
     tasks: the simulated task success rate per task, with each failure put down to a stage."""

@@ -165,7 +165,8 @@ def _cores() -> int:
 
 def run_suite(tasks: list[str], trials: int, seed: int, progress=None, jobs: int = 1) -> TaskSuite:
     """Every (task, trial), `jobs` at a time; the report lists them task by task whatever the order
-    they finished in. A trial's outcome depends only on (task, trial, seed)."""
+    they finished in. A trial's draws depend only on (task, trial, seed); its float sums also on the
+    thread count (cores / jobs), which can flip a near-tie."""
     # trial-major: the first workers start on different tasks, so none waits for another's demo stage
     order = [(task, k) for k in range(trials) for task in tasks]
     done: dict[tuple[str, int], Trial] = {}
