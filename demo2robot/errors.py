@@ -12,3 +12,13 @@ class InputError(Exception):
         self.path = None if path is None else str(path)
         self.problem = problem
         super().__init__(f"{self.path}: {problem}" if self.path else problem)
+
+    def __reduce__(self):  # pickled by bench workers: the default calls __init__ with the message alone
+        return _rebuild, (type(self), self.args, self.__dict__)
+
+
+def _rebuild(cls, args: tuple, state: dict) -> InputError:
+    exc = cls.__new__(cls)  # not __init__: the subclasses take other arguments
+    exc.args = args
+    exc.__dict__.update(state)
+    return exc

@@ -22,7 +22,6 @@ import os
 import tempfile
 import time
 import zlib
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -36,7 +35,7 @@ CAUSES = ("perception", "matching", "plan", "grasp", "physics")
 SHIFT = 0.05  # m: the whole group moves this far at most along x and y
 YAW = 30.0  # deg: each object turns this far at most from the recipe's scene
 GRASP_KINDS = {"lifted", "held_by", "placed"}
-WORKER_GIB = 2.0  # a worker's memory: measured peak 1.1 GiB over a quick suite (RESULTS, stop 35), with room
+WORKER_GIB = 2.0  # a worker's memory, with room: its peak was 1.1 GiB over the quick suite (RESULTS, stop 35)
 
 
 @dataclass
@@ -149,57 +148,95 @@ def _first_miss(task: str, target: Path, keypoints: list[dict]) -> tuple[str, st
 
 
 def default_jobs() -> int:
-    """Trials at once: one per core (a trial keeps about one core busy), but never two on one core's
-    worth of memory: WORKER_GIB each."""
-    cores = _cores()
-    try:
-        gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
-    except (ValueError, OSError, AttributeError):
-        gib = WORKER_GIB * cores
-    return max(1, min(cores, int(gib // WORKER_GIB)))
+    """Trials at once: one per core (a trial keeps about one core busy), as memory allows at
+    WORKER_GIB each."""
+    return max(1, min(_cores(), int(_memory_gib() // WORKER_GIB)))
 
 
 def _cores() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    """Cores this process may use: its affinity, and a cgroup v2 CPU quota (a container's --cpus)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    quota = _cgroup("cpu.max")
+    if quota and quota[0] != "max":
+        cores = min(cores, max(1, -(-int(quota[0]) // int(quota[1]))))
+    return cores
 
 
-def run_suite(tasks: list[str], trials: int, seed: int, progress=None, jobs: int = 1) -> TaskSuite:
-    """Every (task, trial), `jobs` at a time; the report lists them task by task whatever the order
-    they finished in. A trial's draws depend only on (task, trial, seed); its float sums also on the
-    thread count (cores / jobs), which can flip a near-tie."""
+def _memory_gib() -> float:
+    """Physical memory, or a cgroup v2 memory limit below it."""
+    try:
+        gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+    except (ValueError, OSError, AttributeError):
+        return WORKER_GIB * _cores()
+    limit = _cgroup("memory.max")
+    if limit and limit[0] != "max":
+        gib = min(gib, int(limit[0]) / 2**30)
+    return gib
+
+
+def _cgroup(name: str) -> list[str] | None:
+    try:
+        return Path("/sys/fs/cgroup", name).read_text().split()
+    except (OSError, ValueError):
+        return None
+
+
+def run_suite(tasks: list[str], trials: int, seed: int, progress=None, jobs: int = 1,
+              worker_setup=None) -> TaskSuite:
+    """Every (task, trial), `jobs` at a time (jobs 1: in this process); the report lists them task by
+    task whatever the order they finished in. A trial's draws depend only on (task, trial, seed); its
+    float sums also on the thread count (cores / jobs), which can flip a near-tie. `worker_setup`
+    (picklable, no arguments) runs first in each worker: the CLI's logging."""
+    tasks = list(dict.fromkeys(tasks))  # a task named twice would share its trials' target files
     # trial-major: the first workers start on different tasks, so none waits for another's demo stage
-    order = [(task, k) for k in range(trials) for task in tasks]
+    order = [(task, k, seed) for k in range(trials) for task in tasks]
     done: dict[tuple[str, int], Trial] = {}
     with tempfile.TemporaryDirectory(prefix="demo2robot-tasks-") as tmp:
+        jobs_args = [(*o, tmp) for o in order]
         if jobs <= 1:
-            for i, (task, k) in enumerate(order):
+            for i, args in enumerate(jobs_args):
                 if progress:
-                    progress(f"{task} trial {k + 1}/{trials} ({i}/{len(order)} done)")
-                done[task, k] = _trial_job(task, k, seed, tmp)
-        else:
-            with _threads_per_worker(max(1, _cores() // jobs)), ProcessPoolExecutor(
-                    jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-                # spawn, not fork: torch's and open3d's thread pools do not survive a fork
-                futures = {pool.submit(_trial_job, task, k, seed, tmp): (task, k) for task, k in order}
+                    progress(f"{args[0]} trial {args[1] + 1}/{trials} ({i}/{len(order)} done)")
+                done[args[:2]] = _trial_job(args)
+            return TaskSuite([done[task, k] for task in tasks for k in range(trials)])
+        # spawn, not fork: torch's and open3d's thread pools do not survive a fork
+        with _threads_per_worker(max(1, _cores() // jobs)):  # a Pool starts its workers here
+            pool = multiprocessing.get_context("spawn").Pool(jobs, _worker_init, (worker_setup,))
+        try:
+            if progress:
+                progress(f"{len(order)} trials, {jobs} at a time (0 done)")
+            for trial in pool.imap_unordered(_trial_job, jobs_args):
+                done[trial.task, trial.trial] = trial
                 if progress:
-                    progress(f"{len(order)} trials, {jobs} at a time (0 done)")
-                for future in as_completed(futures):
-                    done[futures[future]] = future.result()
-                    if progress:
-                        task, k = futures[future]
-                        progress(f"{task} trial {k + 1}/{trials} finished ({len(done)}/{len(order)} done)")
+                    progress(f"{trial.task} trial {trial.trial + 1}/{trials} finished ({len(done)}/{len(order)} done)")
+            pool.close()
+        except BaseException:
+            pool.terminate()  # Ctrl-C or a failed trial: stop the others now, not after the queue
+            raise
+        finally:
+            pool.join()  # before the temporary folder goes
     return TaskSuite([done[task, k] for task in tasks for k in range(trials)])
 
 
 _CALIBRATIONS: dict = {}  # per process: a worker loads each task's calibration once
 
 
-def _trial_job(task: str, trial: int, seed: int, tmp: str) -> Trial:
+def _worker_init(setup) -> None:
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it terminates us
+    if setup is not None:
+        setup()
+
+
+def _trial_job(args: tuple[str, int, int, str]) -> Trial:
+    task, trial, seed, tmp = args
     try:
         result = run_trial(task, trial, seed, Path(tmp), _CALIBRATIONS)
         try:
             import resource
-            result.peak_gib = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20, 2)  # kB on Linux
+            import sys
+            rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # bytes on macOS, kB elsewhere
+            result.peak_gib = round(rss / (2**30 if sys.platform == "darwin" else 2**20), 2)
         except ImportError:
             pass
         return result
@@ -209,12 +246,13 @@ def _trial_job(task: str, trial: int, seed: int, tmp: str) -> Trial:
 
 @contextmanager
 def _threads_per_worker(n: int):
-    """Workers inherit the environment at spawn: cap each one's BLAS / OpenMP pools at n threads so
-    that jobs x threads does not oversubscribe the cores (spinning OpenMP threads on a shared core
-    cost more than they win)."""
+    """Workers inherit the environment at spawn: cap each one's BLAS / OpenMP pools at n threads
+    (or the user's own lower cap) so that jobs x threads does not oversubscribe the cores (spinning
+    OpenMP threads on a shared core cost more than they win)."""
     names = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
     saved = {name: os.environ.get(name) for name in names}
-    os.environ.update({name: str(n) for name in names})
+    for name, value in saved.items():
+        os.environ[name] = str(min(n, int(value))) if value and value.isdigit() and int(value) > 0 else str(n)
     try:
         yield
     finally:

@@ -113,12 +113,18 @@ def _computing(path: Path):
         path.parent.mkdir(parents=True, exist_ok=True)
         fh = open(path.with_suffix(".lock"), "a")
     except OSError:
+        fh = None
+    if fh is None:
         yield
         return
-    with fh:
+    with fh:  # closing the file (or the process dying) releases the lock
         try:
             import fcntl
-            fcntl.flock(fh, fcntl.LOCK_EX)  # released when the file closes, or the process dies
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                log.info("waiting for another process computing this %s stage", path.parent.name)
+                fcntl.flock(fh, fcntl.LOCK_EX)
         except (ImportError, OSError):
             pass
         yield
