@@ -593,7 +593,7 @@ def _bench_tasks(tasks: Optional[str], trials: int, seed: int, json_out: Optiona
     from demo2robot.evaluation.report import write_text
     from demo2robot.evaluation.tasks_bench import default_jobs, markdown, rich_table, run_suite, write_report
     from demo2robot.simulation.tasks import TASKS
-    names = list(dict.fromkeys(_csv(tasks))) or list(TASKS)
+    names = list(dict.fromkeys(_csv(tasks) or TASKS))
     unknown = [n for n in names if n not in TASKS]
     if unknown:
         raise InputError(None, f"--tasks: unknown task {unknown[0]!r} (known: {', '.join(TASKS)})")
