@@ -24,3 +24,10 @@ def test_a_trial_that_fails_in_a_worker_stops_the_run_with_its_own_error():
     from demo2robot.evaluation import tasks_bench
     with pytest.raises(InputError, match="x.mcap: refused before any motion"):
         tasks_bench.run_suite(["a", "broken"], 4, 0, jobs=2, worker_setup=bench_trials.install)
+
+
+@pytest.mark.parametrize("args, needle", [(["--jobs", "0"], "--jobs must be at least 1"),
+                                          (["--tasks", "peel_banana,nope"], "unknown task 'nope'")])
+def test_bad_bench_options_are_one_line_errors(args, needle):
+    from helpers import assert_one_line_error, run_cli
+    assert_one_line_error(run_cli("bench", "--suite", "tasks", *args), needle)
