@@ -5,9 +5,11 @@ import pytest
 from fakes import bench_trials
 
 
-def test_parallel_trials_come_back_task_by_task_as_a_serial_run_gives_them(monkeypatch):
+def test_parallel_trials_come_back_task_by_task_as_a_serial_run_gives_them(monkeypatch, tmp_path):
     from demo2robot.evaluation import tasks_bench
+    monkeypatch.setenv("FAKE_TRIAL_BARRIER", str(tmp_path))
     parallel = tasks_bench.run_suite(["a", "b", "a"], 3, 1, jobs=2, worker_setup=bench_trials.install)
+    monkeypatch.delenv("FAKE_TRIAL_BARRIER")
     monkeypatch.setattr(tasks_bench, "run_trial", bench_trials.fake_trial)
     serial = tasks_bench.run_suite(["a", "b"], 3, 1, jobs=1)
     assert [(t.task, t.trial, t.success, t.cause) for t in parallel.trials] == \
