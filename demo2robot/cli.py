@@ -50,6 +50,10 @@ def main() -> None:
     except KeyboardInterrupt:
         err.print("demo2robot: interrupted", markup=False)
         sys.exit(130)
+    except SystemExit as exc:
+        if exc.code == 130:  # typer turns Ctrl-C into a silent exit 130: say why it stopped
+            err.print("demo2robot: interrupted", markup=False)
+        raise
     except ModuleNotFoundError as exc:
         if exc.name != "open3d":
             raise
