@@ -34,10 +34,8 @@ def gt_to_output(rec: Recording, gt: GroundTruth, frame: str) -> np.ndarray:
 def visible_points(points: np.ndarray, mesh_world: Mesh, cameras: list[np.ndarray], intr: Intrinsics,
                    tolerance: float = 0.002) -> np.ndarray:
     """Which (world) surface points are the first hit from at least one camera, inside its image."""
-    import open3d as o3d
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(mesh_world.vertices.astype(np.float32)),
-                        o3d.core.Tensor(mesh_world.faces.astype(np.uint32)))
+    from demo2robot.geometry.surface import ray_distances, raycasting_scene
+    scene = raycasting_scene(mesh_world.vertices, mesh_world.faces)
     seen = np.zeros(len(points), bool)
     for T in cameras:
         cam = transform(inverse(T), points)
@@ -47,8 +45,7 @@ def visible_points(points: np.ndarray, mesh_world: Mesh, cameras: list[np.ndarra
         inside = (z > 0.05) & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
         d = points - T[:3, 3]
         dist = np.linalg.norm(d, axis=1)
-        rays = np.hstack([np.broadcast_to(T[:3, 3], d.shape), d / dist[:, None]]).astype(np.float32)
-        t = scene.cast_rays(o3d.core.Tensor(rays))["t_hit"].numpy()
+        t = ray_distances(scene, np.broadcast_to(T[:3, 3], d.shape), d / dist[:, None])
         seen |= inside & (np.abs(t - dist) < tolerance)
     return seen
 

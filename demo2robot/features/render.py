@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from demo2robot.geometry.mesh import Mesh
+from demo2robot.geometry.surface import raycasting_scene
 
 BACKGROUND = 1.0  # white, like the object renders foundation models are usually shown
 AMBIENT = 0.35  # Lambert shading with a head light: ambient + (1 - ambient) |n . view|
@@ -105,9 +106,7 @@ def cameras_for(vertices: np.ndarray, directions: np.ndarray, size: int = 384, d
 def render_views(mesh: Mesh, cameras: list[Camera]) -> list[View]:
     import open3d as o3d
 
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, np.float32)),
-                        o3d.core.Tensor(np.ascontiguousarray(mesh.faces, np.uint32)))
+    scene = raycasting_scene(mesh.vertices, mesh.faces)
     normals = np.cross(mesh.vertices[mesh.faces[:, 1]] - mesh.vertices[mesh.faces[:, 0]],
                        mesh.vertices[mesh.faces[:, 2]] - mesh.vertices[mesh.faces[:, 0]])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)

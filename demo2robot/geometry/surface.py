@@ -1,4 +1,5 @@
-"""Closest-point queries on a triangle surface (open3d's BVH), for lifting maps and colours."""
+"""Closest-point queries and ray casting on a triangle surface (open3d's BVH): lifting maps and colours, the
+scenes that renders, grasp sampling and touch tests cast rays into."""
 
 from __future__ import annotations
 

@@ -27,6 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from demo2robot.geometry.holes import close_bottom
 from demo2robot.geometry.mesh import Mesh
+from demo2robot.geometry.surface import raycasting_scene
 from demo2robot.grasping.friction import contact_wrenches, force_closure_quality, inside_cone
 from demo2robot.grasping.gripper import GripperModel, finger_sweeps, gripper_boxes
 
@@ -89,8 +90,7 @@ class _Surface:
         self.areas = 0.5 * np.linalg.norm(n, axis=1)
         self.normals = n / np.maximum(2 * self.areas[:, None], 1e-30)
         self.centroids = v[f].mean(axis=1)
-        self.scene = o3d.t.geometry.RaycastingScene()
-        self.scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.uint32)))
+        self.scene = raycasting_scene(v, f)
 
     def sample_near(self, point: np.ndarray, radius: float, count: int, rng: np.random.Generator):
         near = np.flatnonzero(np.linalg.norm(self.centroids - point, axis=1) <= radius)
