@@ -145,3 +145,26 @@ def test_orientation_kept_tells_a_map_from_its_mirror_image(unit_sphere):
     assert orientation_kept(v, f, f, mirror) < 0.05
     assert orientation_kept(v, f, f, turned) > 0.95
     assert orientation_kept(v, f, f, np.zeros(len(v), np.int64)) == 0.5  # every triangle squashed: no evidence
+
+
+def test_the_geometric_map_is_the_same_at_any_blas_thread_count():
+    """The HKS/WKS features and the fit to the point maps run BLAS single-threaded: a threaded product
+    rounds differently at each thread count, and on the bundled pen that moved a keypoint to its other
+    end at two threads (benchmarks/RESULTS.md, stop 36). Bit-identical, not approximately equal."""
+    from threadpoolctl import threadpool_limits
+
+    from demo2robot.matching.matcher import match_inputs_at_sizes
+    a, b = (make_instance(CATEGORIES["mug"], i).color_mesh for i in (0, 1))
+    config = MatchConfig(features="geometric", vertices=2000)
+    with threadpool_limits(limits=1):
+        src, tgt = prepare_input(a, config), prepare_input(b, config)
+    runs = []
+    for threads in (1, 2, 4):
+        with threadpool_limits(limits=threads, user_api="blas"):
+            s, t = with_features(src, a, "geometric"), with_features(tgt, b, "geometric")
+            runs.append((s.features, t.features, match_inputs_at_sizes(s, t, config, [30, 50])))
+    for features_s, features_t, maps in runs[1:]:
+        assert np.array_equal(features_s, runs[0][0]) and np.array_equal(features_t, runs[0][1])
+        for size in (30, 50):
+            assert np.array_equal(maps[size].C, runs[0][2][size].C)
+            assert np.array_equal(maps[size].source_to_target, runs[0][2][size].source_to_target)

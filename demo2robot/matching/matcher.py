@@ -9,6 +9,7 @@ from typing import Callable, Iterator, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
+from threadpoolctl import threadpool_limits
 
 from demo2robot.features.config import FeatureConfig
 from demo2robot.features.extract import FeaturesUsed, auto_for_appearance, resolve_features
@@ -210,6 +211,15 @@ def match_inputs_at_sizes(
         (open_area_fraction(src.prepared.mesh), open_area_fraction(tgt.prepared.mesh))
     partial = decide(*opened, config.partial)
     config = config.model_copy(update={"fmap": fit_for(config.fmap, src.used, any(partial))})
+    # BLAS single-threaded from the fit's set-up to the point maps: the products are small, and a
+    # multi-threaded one rounds differently at each thread count, which moved a pen's keypoint to its
+    # other end (a nearly symmetric fit has near-equal minima). One thread: the same map at any count.
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit_and_point_maps(src, tgt, config, sizes, opened, partial, timings, report)
+
+
+def _fit_and_point_maps(src: MatchInput, tgt: MatchInput, config: MatchConfig, sizes, opened, partial, timings,
+                        report) -> dict[int | None, MatchResult]:
     with _timed(timings, "fmap", report):
         if any(partial):
             result, vM, vN = fit_partial_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,
