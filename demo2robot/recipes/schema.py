@@ -66,11 +66,12 @@ class MatchOptions(BaseModel):
     model_config = ConfigDict(extra="forbid")
     features: str = "auto"
     vertices: int = Field(2000, ge=200)
-    # fast (geometry/remesh.py): the bundled pairs matched in 3-5 s instead of 7-32 s (4.2x), and on
-    # the validation scenes (bench seed 100) fast kept 45 / 50 keypoints, the paper's search 44 / 50
-    # (benchmarks/bench_keypoint_gate.py, bench_task_match.py; benchmarks/RESULTS.md, stop 36)
-    remesh: Literal["fast", "paper"] = Field("fast", description="remeshing search: fast (decimate, then "
-                                             "unchecked; for fused scans) or the paper's")
+    # fast (geometry/remesh.py): the bundled pairs matched in 3-5 s instead of 7-32 s (4.2x), and it
+    # kept as many keypoints (validation scenes: 45 vs 44 / 50), but on the task bench's test split
+    # the trials succeeded less often (48 vs 54 / 60: grasps and plans at the moved keypoints), so
+    # the paper's search stays the default (benchmarks/RESULTS.md, stop 36)
+    remesh: Literal["fast", "paper"] = Field("paper", description="remeshing search: the paper's, or fast "
+                                             "(decimate, then unchecked; 4x faster on fused scans)")
     # further feature sets to match with; each keypoint takes the map that keeps geodesic distances
     # around it best (matching/local_quality.py): the learned features fold some thin, nearly
     # symmetric shapes (a pen's grip onto its back end) that intrinsic HKS/WKS features get right
