@@ -12,7 +12,8 @@ seeds (0: the figures in RESULTS): choose on the first, score the second once. `
 matches every trial with each remeshing search (match.remesh, issue 15 item 10) on the same scene
 and perception, one row per search; `--orientation 0,1e-5` likewise with each weight of the
 orientation-preserving term (match.orientation, issue 15 item 6), and `--fmap-norm auto,column` with
-each feature scale (match.fmap_norm, issue 15 item 2).
+each feature scale (match.fmap_norm, issue 15 item 2). `--radius 0.005,0.01` moves each keypoint
+with each patch radius (match.transfer_radius) on the same maps.
 
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only "R,A;1,0.25"  # score
@@ -71,14 +72,20 @@ def _step_hits(recipe, task: str, trial: int, demo, scan, target: Path, gates) -
         contact, template, _, mesh, candidates = matched_step(recipe, demo, scan, step, maps, prepared)
         row = {"task": task, "trial": trial, "step": step.name, "remesh": recipe.match.remesh,
                "orientation": recipe.match.orientation, "fmap_norm": recipe.match.fmap_norm, "hits": {}}
-        for ratio, agreement in gates:
-            options = recipe.match.model_copy(update={"switch_ratio": ratio, "min_agreement": agreement})
-            choice = transfer_contact(candidates, template, mesh, contact, options)
+        for ratio, agreement, radius in gates:
+            update = {"switch_ratio": ratio, "min_agreement": agreement}
+            if radius is not None:
+                update["transfer_radius"] = radius
+            choice = transfer_contact(candidates, template, mesh, contact, recipe.match.model_copy(update=update))
             k = check_keypoints(task, target, [{"step": step.name, "contact": step.contact,
                                                 "position": mesh.vertices[choice.vertex].tolist()}])[0]
-            row["hits"][f"{ratio:g},{agreement:g}"] = bool(k.hit)
+            row["hits"][gate_key(ratio, agreement, radius)] = bool(k.hit)
         rows.append(row)
     return rows
+
+
+def gate_key(ratio: float, agreement: float, radius: float | None) -> str:
+    return f"{ratio:g},{agreement:g}" + ("" if radius is None else f",{radius:g}")
 
 
 def report(rows: list[dict], title: str, seconds: float) -> None:
@@ -86,9 +93,9 @@ def report(rows: list[dict], title: str, seconds: float) -> None:
     scores = {g: sum(r["hits"][g] for r in rows) for g in rows[0]["hits"]}
     print(f"{title}: {n} keypoints, {seconds:.0f} s")
     for g, hits in sorted(scores.items(), key=lambda kv: -kv[1]):
-        print(f"switch_ratio,min_agreement {g:10s} {hits:3d}/{n} = {100 * hits / n:.1f} %")
+        print(f"switch_ratio,min_agreement[,transfer_radius] {g:14s} {hits:3d}/{n} = {100 * hits / n:.1f} %")
     by_task = {}
-    best = max(scores, key=lambda g: (scores[g], g == "0.9,0.25"))  # ties: the shipped setting
+    best = max(scores, key=lambda g: (scores[g], g in ("0.9,0.25", "0.9,0.25,0.01")))  # ties: the shipped setting
     for r in rows:
         t = by_task.setdefault(r["task"], [0, 0])
         t[0] += r["hits"][best]
@@ -102,7 +109,10 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=4)
     ap.add_argument("--tasks", default=",".join(TASKS))
     ap.add_argument("--only", default=None, help="R,A[;R,A...]: score only these gates (switch_ratio, min_agreement)")
-    ap.add_argument("--remesh", default="fast", help="remeshing searches to match with, comma list (fast, paper)")
+    ap.add_argument("--radius", default=None, help="transfer radii (m) to move each keypoint with, comma list "
+                    "(match.transfer_radius; default: the recipe's)")
+    ap.add_argument("--remesh", default="paper", help="remeshing searches to match with, comma list (paper: the "
+                    "recipes' default; fast)")
     ap.add_argument("--orientation", default="0", help="orientation-term weights to match with, comma list")
     ap.add_argument("--fmap-norm", default="column", help="feature scales to match with, comma list (column: the "
                     "recipes' default; auto: match's; vertex)")
@@ -111,8 +121,10 @@ def main() -> None:
     norms = tuple(args.fmap_norm.split(","))
     remeshes = tuple(args.remesh.split(","))
     orientations = tuple(float(w) for w in args.orientation.split(","))
-    gates = ([tuple(float(x) for x in g.split(",")) for g in args.only.split(";")] if args.only
+    pairs = ([tuple(float(x) for x in g.split(",")) for g in args.only.split(";")] if args.only
              else list(itertools.product(RATIOS, AGREEMENTS)))
+    radii = [float(r) for r in args.radius.split(",")] if args.radius else [None]
+    gates = [(ratio, agreement, radius) for (ratio, agreement), radius in itertools.product(pairs, radii)]
     tasks = args.tasks.split(",")
     rows, t0 = [], time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="demo2robot-gate-") as tmp, Progress(transient=True) as bar:
