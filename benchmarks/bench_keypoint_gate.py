@@ -45,7 +45,7 @@ RATIOS = (1.0, 0.95, 0.9, 0.8, 0.7, 0.0)  # 0: never switch (the primary map alo
 AGREEMENTS = (0.0, 0.1, 0.25, 0.5)
 
 
-def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates, remeshes=("fast",),
+def trial_hits(task: str, trial: int, seed: int, workdir: Path, gates, remeshes=("paper",),
                orientations=(0.0,), norms=("column",)) -> list[dict]:
     """One row per recipe step of the trial, remeshing search and orientation weight: hit (right object
     and group) under each gate."""
@@ -123,6 +123,8 @@ def main() -> None:
     orientations = tuple(float(w) for w in args.orientation.split(","))
     pairs = ([tuple(float(x) for x in g.split(",")) for g in args.only.split(";")] if args.only
              else list(itertools.product(RATIOS, AGREEMENTS)))
+    if any(len(p) != 2 for p in pairs):
+        ap.error(f"--only takes switch_ratio,min_agreement pairs separated by ';' (got {args.only!r}); radii go in --radius")
     radii = [float(r) for r in args.radius.split(",")] if args.radius else [None]
     gates = [(ratio, agreement, radius) for (ratio, agreement), radius in itertools.product(pairs, radii)]
     tasks = args.tasks.split(",")
@@ -139,7 +141,8 @@ def main() -> None:
                f"seed {args.seed}, {args.trials} trials x {len(tasks)} tasks, remesh {remesh}, orientation {w:g}, "
                f"fmap_norm {norm}", time.perf_counter() - t0)
     if args.json:
-        args.json.write_text(json.dumps({"seed": args.seed, "trials": args.trials, "rows": rows}, indent=1))
+        args.json.write_text(json.dumps({"seed": args.seed, "trials": args.trials, "radii": radii, "rows": rows},
+                                        indent=1))
 
 
 if __name__ == "__main__":

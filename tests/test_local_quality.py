@@ -151,9 +151,11 @@ def test_the_geometric_map_is_the_same_at_any_blas_thread_count():
     """The HKS/WKS features and the fit to the point maps run BLAS single-threaded: a threaded product
     rounds differently at each thread count, and on the bundled pen that moved a keypoint to its other
     end at two threads (benchmarks/RESULTS.md, stop 36). Bit-identical, not approximately equal."""
-    from threadpoolctl import threadpool_limits
+    from threadpoolctl import threadpool_info, threadpool_limits
 
     from demo2robot.matching.matcher import match_inputs_at_sizes
+    if not any(i["user_api"] == "blas" for i in threadpool_info()):
+        pytest.skip("threadpoolctl finds no BLAS library here: no thread count to vary")
     a, b = (make_instance(CATEGORIES["mug"], i).color_mesh for i in (0, 1))
     config = MatchConfig(features="geometric", vertices=2000)
     with threadpool_limits(limits=1):
@@ -161,6 +163,8 @@ def test_the_geometric_map_is_the_same_at_any_blas_thread_count():
     runs = []
     for threads in (1, 2, 4):
         with threadpool_limits(limits=threads, user_api="blas"):
+            # the pools really run at this count, or the comparison says nothing
+            assert {i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"} == {threads}
             s, t = with_features(src, a, "geometric"), with_features(tgt, b, "geometric")
             runs.append((s.features, t.features, match_inputs_at_sizes(s, t, config, [30, 50])))
     for features_s, features_t, maps in runs[1:]:

@@ -98,9 +98,8 @@ class Extractor:
 
 
 def _geometric(basis: SpectralBasis, kind: str, per_type: int) -> np.ndarray:
-    """HKS/WKS with BLAS single-threaded: a multi-threaded product splits its sums differently at each
-    thread count, and on a nearly symmetric shape (a pen) those last bits moved the fitted map and a
-    keypoint to the other end. One thread: the same features at any count, at no cost worth having."""
+    """HKS/WKS with BLAS single-threaded, as the fit (matcher.match_inputs_at_sizes): the same bits
+    at any thread count, at no cost worth having."""
     with threadpool_limits(limits=1, user_api="blas"):
         return geometric_features(basis, kind, per_type)
 

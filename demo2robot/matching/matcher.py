@@ -29,8 +29,8 @@ class MatchConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     vertices: int | None = Field(2000, ge=50, description="remeshing target; None keeps the cleaned input")
-    # False: the paper's search. True is 3.3x faster on the bundled tasks' pairs but moved 2 of 40
-    # keypoints to a wrong part (benchmarks/RESULTS.md, bench_task_match.py and bench_keypoint_gate.py)
+    # False: the paper's search. True is 4.2x faster on the bundled tasks' pairs and kept as many
+    # keypoints, but fewer task trials succeeded with it (benchmarks/RESULTS.md, stop 36)
     fast_remesh: bool = Field(False, description="unchecked remeshing, secant edge-length search (remesh.py)")
     features: FeatureConfig = FeatureConfig()
     basis_size: int = Field(100, ge=10, description="eigenpairs computed (descriptors use them all)")
@@ -211,15 +211,17 @@ def match_inputs_at_sizes(
         (open_area_fraction(src.prepared.mesh), open_area_fraction(tgt.prepared.mesh))
     partial = decide(*opened, config.partial)
     config = config.model_copy(update={"fmap": fit_for(config.fmap, src.used, any(partial))})
-    # BLAS single-threaded from the fit's set-up to the point maps: the products are small, and a
-    # multi-threaded one rounds differently at each thread count, which moved a pen's keypoint to its
-    # other end (a nearly symmetric fit has near-equal minima). One thread: the same map at any count.
+    # BLAS single-threaded from the fit's set-up to the point maps: a multi-threaded product rounds
+    # differently at each thread count, which moved a pen's keypoint to its other end (a nearly
+    # symmetric fit has near-equal minima). One thread: the same map from the same inputs at any count.
+    # The products are small at the default 2000 vertices (unremeshed inputs with --p2p argmax pay).
     with threadpool_limits(limits=1, user_api="blas"):
         return _fit_and_point_maps(src, tgt, config, sizes, opened, partial, timings, report)
 
 
-def _fit_and_point_maps(src: MatchInput, tgt: MatchInput, config: MatchConfig, sizes, opened, partial, timings,
-                        report) -> dict[int | None, MatchResult]:
+def _fit_and_point_maps(src: MatchInput, tgt: MatchInput, config: MatchConfig, sizes, opened: tuple[float, float],
+                        partial: tuple[bool, bool], timings: dict[str, float],
+                        report: Callable[[str], None] | None) -> dict[int | None, MatchResult]:
     with _timed(timings, "fmap", report):
         if any(partial):
             result, vM, vN = fit_partial_map(src.basis, tgt.basis, src.features, tgt.features, config.fmap,

@@ -68,7 +68,7 @@ class MatchOptions(BaseModel):
     vertices: int = Field(2000, ge=200)
     # fast (geometry/remesh.py): the bundled pairs matched in 3-5 s instead of 7-32 s (4.2x), and it
     # kept as many keypoints (validation scenes: 45 vs 44 / 50), but on the task bench's test split
-    # the trials succeeded less often (48 vs 54 / 60: grasps and plans at the moved keypoints), so
+    # the trials succeeded less often (48 vs 54 / 60: grasps, plans, physics at moved keypoints), so
     # the paper's search stays the default (benchmarks/RESULTS.md, stop 36)
     remesh: Literal["fast", "paper"] = Field("paper", description="remeshing search: the paper's, or fast "
                                              "(decimate, then unchecked; 4x faster on fused scans)")
