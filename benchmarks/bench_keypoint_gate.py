@@ -124,7 +124,8 @@ def main() -> None:
     pairs = ([tuple(float(x) for x in g.split(",")) for g in args.only.split(";")] if args.only
              else list(itertools.product(RATIOS, AGREEMENTS)))
     if any(len(p) != 2 for p in pairs):
-        ap.error(f"--only takes switch_ratio,min_agreement pairs separated by ';' (got {args.only!r}); radii go in --radius")
+        ap.error(f"--only takes switch_ratio,min_agreement pairs separated by ';' (got {args.only!r}); "
+                 "radii go in --radius")
     radii = [float(r) for r in args.radius.split(",")] if args.radius else [None]
     gates = [(ratio, agreement, radius) for (ratio, agreement), radius in itertools.product(pairs, radii)]
     tasks = args.tasks.split(",")

@@ -186,8 +186,8 @@ def run_suite(tasks: list[str], trials: int, seed: int, progress=None, jobs: int
     """Every (task, trial), `jobs` at a time (jobs 1: in this process); the report lists them task by
     task whatever the order they finished in. A trial's draws depend only on (task, trial, seed); the
     stages not pinned to one BLAS thread (perception, the basis, the learned features; the HKS/WKS
-    features and the fit are) also on the thread count (cores / jobs), which can flip a near-tie. `worker_setup`
-    (picklable, no arguments) runs first in each worker: the CLI's logging."""
+    features and the fit are) also on the thread count (cores / jobs), which can flip a near-tie.
+    `worker_setup` (picklable, no arguments) runs first in each worker: the CLI's logging."""
     tasks = list(dict.fromkeys(tasks))  # a task named twice would share its trials' target files
     # trial-major: the first workers start on different tasks, so none waits for another's demo stage
     order = [(task, k, seed) for k in range(trials) for task in tasks]
