@@ -35,7 +35,7 @@ from demo2robot.evaluation.tasks_bench import TRIAL_SEED, trial_spec
 from demo2robot.matching.contact_transfer import transfer_contact
 from demo2robot.perception.frames import PerceptionConfig
 from demo2robot.recipes.executor import demo_stage, matched_step, scan_stage
-from demo2robot.recipes.schema import load_recipe
+from demo2robot.recipes.schema import MatchOptions, load_recipe
 from demo2robot.robot.calibration import load_calibration
 from demo2robot.simulation.record import SimConfig, record_sim
 from demo2robot.simulation.tasks import TASKS
@@ -95,7 +95,9 @@ def report(rows: list[dict], title: str, seconds: float) -> None:
     for g, hits in sorted(scores.items(), key=lambda kv: -kv[1]):
         print(f"switch_ratio,min_agreement[,transfer_radius] {g:14s} {hits:3d}/{n} = {100 * hits / n:.1f} %")
     by_task = {}
-    best = max(scores, key=lambda g: (scores[g], g in ("0.9,0.25", "0.9,0.25,0.01")))  # ties: the shipped setting
+    shipped = MatchOptions()
+    ties = {gate_key(shipped.switch_ratio, shipped.min_agreement, r) for r in (None, shipped.transfer_radius)}
+    best = max(scores, key=lambda g: (scores[g], g in ties))  # ties: the shipped setting
     for r in rows:
         t = by_task.setdefault(r["task"], [0, 0])
         t[0] += r["hits"][best]

@@ -16,7 +16,6 @@ from typing import Callable
 
 import numpy as np
 from pydantic import BaseModel
-from threadpoolctl import threadpool_limits
 
 from demo2robot.errors import InputError
 from demo2robot.features.backbones.base import OFFLINE_DEFAULT, Backbone, make_backbone
@@ -64,7 +63,7 @@ class Extractor:
         vertex = self.used.fmap_norm == "vertex"
         if self.backbone is None:
             with timed("descriptors"):
-                geometric = _geometric(basis, self.config.kind, self.config.descriptors_per_type)
+                geometric = geometric_features(basis, self.config.kind, self.config.descriptors_per_type)
                 return vertex_scaled(geometric) if vertex else geometric
         lifted = self.lift(vertices, appearance, timed, directions)
         with timed("refine"):
@@ -81,7 +80,7 @@ class Extractor:
         with timed("descriptors"):
             # both blocks carry the same total squared norm (FMAP_CHANNEL_BUDGET, or unit rows); the
             # weights split it, so the descriptor term keeps its balance against the map's other terms
-            geometric = _geometric(basis, "geometric", self.config.descriptors_per_type)
+            geometric = geometric_features(basis, "geometric", self.config.descriptors_per_type)
             if vertex:
                 geometric = vertex_scaled(geometric)
             return np.hstack([np.sqrt(1 - w) * learned, np.sqrt(w) * geometric])
@@ -95,13 +94,6 @@ class Extractor:
             maps = self.backbone(np.stack([v.image for v in views]), np.stack([v.mask for v in views]))
         with timed("lift"):
             return lift_features(views, maps, vertices, rc.upsample)
-
-
-def _geometric(basis: SpectralBasis, kind: str, per_type: int) -> np.ndarray:
-    """HKS/WKS with BLAS single-threaded, as the fit (matcher.match_inputs_at_sizes): the same bits
-    at any thread count, at no cost worth having."""
-    with threadpool_limits(limits=1, user_api="blas"):
-        return geometric_features(basis, kind, per_type)
 
 
 def render(mesh: Mesh, config: RenderConfig, directions: np.ndarray | None = None) -> list[View]:

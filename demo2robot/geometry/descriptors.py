@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from demo2robot.geometry.spectral import SpectralBasis
 
@@ -53,12 +54,13 @@ def positional_encoding(points: np.ndarray, n_frequencies: int = 6, scale: float
 
 
 def geometric_features(basis: SpectralBasis, kind: str = "geometric", n_per_type: int = 16) -> np.ndarray:
-    """HKS, WKS, or both ('geometric'), each column unit-norm under the surface measure."""
-    parts = []
-    if kind in ("hks", "geometric"):
-        parts.append(hks(basis, n_per_type))
-    if kind in ("wks", "geometric"):
-        parts.append(wks(basis, n_per_type))
-    if not parts:
+    """HKS, WKS, or both ('geometric'), each column unit-norm under the surface measure.
+
+    BLAS runs single-threaded, as in the fit (matcher.match_inputs_at_sizes): a threaded product sums
+    in another order at each thread count, and on a nearly symmetric pen those last bits moved the
+    fitted map and a keypoint to the other end. One thread gives the same bits at any count."""
+    if kind not in ("hks", "wks", "geometric"):
         raise ValueError(f"unknown geometric feature kind '{kind}' (expected hks, wks or geometric)")
-    return area_normalise(np.concatenate(parts, axis=1), basis.mass)
+    with threadpool_limits(limits=1, user_api="blas"):
+        parts = [f(basis, n_per_type) for name, f in (("hks", hks), ("wks", wks)) if kind in (name, "geometric")]
+        return area_normalise(np.concatenate(parts, axis=1), basis.mass)
