@@ -57,10 +57,55 @@ def test_demo_replay_meets_the_accuracy_goals(demo_out):
     rec, gt = read_recording(DEMO), read_ground_truth(DEMO)
     found = [np.array(c["position"]) for c in summary["contacts"]]
     errors = contact_errors(rec, gt, summary["frame"], found)
-    assert max(errors) < 0.01, errors  # goal 1 cm; measured 7.2 and 3.1 mm (fingertip snapped to the surface)
+    assert max(errors) < 0.01, errors  # goal 1 cm; measured 2.8 and 1.1 mm (the fitted fingertip's centre snapped to the surface)
     for c, p in zip(summary["contacts"], found):
         np.testing.assert_allclose(template.vertices[c["vertex"]], p, atol=1e-5)  # on the template surface
         assert 0 < c["confidence"] <= 1
+
+
+def _visible_finger(centre, axis, radius, rng, noise=0.0005):
+    """Camera-frame points of a capsule finger (tip sphere at `centre`, shaft along `axis`) that face the
+    camera at the origin: a convex surface sees itself nowhere else."""
+    axis = axis / np.linalg.norm(axis)
+    pts, normals = [], []
+    d = rng.normal(size=(20000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    tip_half = d @ axis <= 0
+    pts.append(centre + radius * d[tip_half])
+    normals.append(d[tip_half])
+    t = rng.uniform(0, 0.05, 20000)
+    radial = d - (d @ axis)[:, None] * axis
+    radial /= np.linalg.norm(radial, axis=1, keepdims=True)
+    pts.append(centre + t[:, None] * axis + radius * radial)
+    normals.append(radial)
+    pts, normals = np.vstack(pts), np.vstack(normals)
+    seen = np.einsum("ij,ij->i", normals, -pts) > 0
+    return pts[seen] + rng.normal(0, noise, (seen.sum(), 3))
+
+
+def test_the_fingertip_centre_is_fitted_not_one_radius_along_the_ray():
+    """A finger reaching down in front of an oblique camera: its lowest skin is on its silhouette, so
+    one radius along the ray misses the centre; the fitted sphere finds it."""
+    from demo2robot.perception.contacts import fingertip, fingertip_centre
+    rng = np.random.default_rng(0)
+    up = np.array([0.0, -0.8, -0.6])  # the table's normal in the camera frame, towards the camera
+    centre, r = np.array([0.02, 0.01, 0.5]), 0.008
+    away = np.array([0.0, 0.0, 1.0]) - (up @ [0.0, 0.0, 1.0]) * up  # the hand comes from beyond the object
+    points = _visible_finger(centre, up + 0.5 * away / np.linalg.norm(away), r, rng)
+    heights = points @ up
+    tip = fingertip(points, heights)
+    ray = fingertip_centre(tip, points, r, None)
+    fitted = fingertip_centre(tip, points, r, 0.6)
+    assert np.linalg.norm(ray - centre) > 0.003  # the old estimate: about half a radius off
+    assert np.linalg.norm(fitted - centre) < 0.0015
+    # too few points, or a fit that puts the centre in front of the skin, falls back to the ray
+    np.testing.assert_allclose(fingertip_centre(tip, points[:3], r, 0.6), ray)
+    # the inside of a bowl of the finger's size, facing the camera: a sphere fits it exactly, but one
+    # in front of the skin, which no finger is
+    d = rng.normal(size=(4000, 3))
+    bowl = centre + r * (d / np.linalg.norm(d, axis=1, keepdims=True))[d[:, 2] > 0]
+    rim = bowl[np.argmin(bowl[:, 2])]
+    np.testing.assert_allclose(fingertip_centre(rim, bowl, r, 2.0), fingertip_centre(rim, bowl, r, None))
 
 
 def test_fingertip_ignores_hand_pixels_far_from_the_touch():

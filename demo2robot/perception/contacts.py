@@ -25,6 +25,9 @@ class ContactConfig:
     merge_distance: float = 0.02  # m: consecutive events on one object this close are one contact
     point: Literal["fingertip", "ring"] = "fingertip"  # "fingertip": surface nearest the fingertip; "ring": touched pixels beside the hand
     finger_radius: float = 0.008  # m, a fingertip's radius: its centre lies this far behind the visible skin
+    # x finger_radius: the skin around the tip that a sphere is fitted to (fingertip_centre); None: the
+    # centre is one radius behind the tip along the ray
+    fit_support: float | None = 0.6
     snap_distance: float = 0.02  # m: a fingertip further than this from the touched object is not on it
 
 
@@ -90,6 +93,32 @@ def fingertip(hand_points: np.ndarray, heights: np.ndarray, touch_points: np.nda
         return None
     low = np.argsort(heights)[: max(3, len(heights) // 200)]  # a few lowest points, against depth noise
     return np.median(hand_points[low], axis=0)
+
+
+def fingertip_centre(tip: np.ndarray, hand_points: np.ndarray, radius: float, support: float | None,
+                     min_points: int = 8) -> np.ndarray:
+    """The centre of the fingertip sphere whose visible skin includes `tip` (camera frame).
+
+    The tip is the hand's lowest point, which on a finger reaching down lies on its silhouette, not
+    where the view ray meets the sphere; so one radius along the ray misses the centre by about half
+    a radius. A sphere of the finger's radius fitted to the skin around the tip finds it (robust loss:
+    depth noise and the finger's shaft). The fitted sphere must show the camera the skin it was
+    fitted to (most of those points' outward normals face the camera), since a cap also fits a
+    concave sphere in front of it. Otherwise, or with too few points or support None, the centre is
+    one radius behind the tip along the ray."""
+    ray = tip / np.linalg.norm(tip)
+    behind = tip + radius * ray
+    if support is None or len(hand_points) == 0:
+        return behind
+    near = hand_points[np.linalg.norm(hand_points - tip, axis=1) < support * radius]
+    if len(near) < min_points:
+        return behind
+    from scipy.optimize import least_squares
+    fit = least_squares(lambda c: np.linalg.norm(near - c, axis=1) - radius, behind, loss="soft_l1",
+                        f_scale=0.1 * radius)
+    c = fit.x
+    facing = np.einsum("ij,ij->i", near - c, -near) > 0
+    return c if fit.success and facing.mean() > 0.5 else behind
 
 
 def contact_point(touch_points: np.ndarray, tip: np.ndarray | None, radius: float = 0.03, nearest: int = 8) -> np.ndarray:

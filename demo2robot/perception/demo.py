@@ -18,8 +18,8 @@ from demo2robot.errors import InputError
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.rigid import inverse, transform
 from demo2robot.io.recording import Recording
-from demo2robot.perception.contacts import (contact_point, events, fingertip, fingertip_region, hand_core, scaled,
-                                            touching_pixels)
+from demo2robot.perception.contacts import (contact_point, events, fingertip, fingertip_centre, fingertip_region,
+                                            hand_core, scaled, touching_pixels)
 from demo2robot.perception.frames import FrameAnalysis, PerceptionConfig, SceneAnalysis, analyse_frames, camera_poses
 from demo2robot.perception.fusion import RegionVerdict, fuse_objects
 from demo2robot.perception.report import PerceptionReport, scene_report
@@ -111,7 +111,8 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
             i = int(np.argmin(dists))
             q, on_tip = transform(inverse(trackers[i].pose), p[None])[0], False
             if config.contact.point == "fingertip" and tip is not None:
-                on_surface = _fingertip_on_surface(tip, poses[k], trackers[i].pose, objects[i], trees[i], config.contact)
+                centre = fingertip_centre(tip, hand_pts, config.contact.finger_radius, config.contact.fit_support)
+                on_surface = _fingertip_on_surface(centre, poses[k], trackers[i].pose, objects[i], trees[i], config.contact)
                 if on_surface is not None:
                     q, on_tip = on_surface, True
             samples[span_of[k]].append((k, i, q, on_tip))
@@ -266,13 +267,12 @@ def _no_hand_message(rec: Recording, analysis: SceneAnalysis) -> str:
     return "no hand found in any frame (is a hand in view?)"
 
 
-def _fingertip_on_surface(tip_cam: np.ndarray, T_world_cam: np.ndarray, T_world_obj: np.ndarray, template: Mesh,
+def _fingertip_on_surface(centre: np.ndarray, T_world_cam: np.ndarray, T_world_obj: np.ndarray, template: Mesh,
                           tree, config) -> np.ndarray | None:
     """The template point the fingertip presses on. The camera sees the top of the finger, never the
     contact under it, so the touched pixels beside the finger are off the true point by up to a finger
-    width (beside a thin stem they are on the next part). The fingertip is a sphere: its centre lies
-    one radius behind the skin the camera sees, along the ray, and the contact is the surface nearest it."""
-    centre = tip_cam + config.finger_radius * tip_cam / np.linalg.norm(tip_cam)
+    width (beside a thin stem they are on the next part). The fingertip is a sphere (`centre`, camera
+    frame: contacts.fingertip_centre), and the contact is the surface nearest its centre."""
     c = transform(inverse(T_world_obj) @ T_world_cam, centre[None])[0]
     d, vid = tree.query(c)
     return template.vertices[vid].copy() if d < config.snap_distance else None
