@@ -13,7 +13,7 @@ it finds the touched object and the contact or says it could not.
 Pictures: contacts.png of the real sequence and a mask overlay, in outputs/bench_real/ (ignored by
 git: DexYCB's terms keep its frames, and pictures made of them, out of the repository).
 
-Run: .venv/bin/python benchmarks/bench_real_perception.py [--skip-conditions] [--seeds N] [--first-seed K]
+Run: .venv/bin/python benchmarks/bench_real_perception.py [--skip-conditions | --skip-speed] [--seeds N] [--first-seed K]
 """
 
 from __future__ import annotations
@@ -155,12 +155,14 @@ def conditions(tmp: Path, seeds: int, first_seed: int = 0) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-conditions", action="store_true")
+    ap.add_argument("--skip-speed", action="store_true", help="only the conditions (the speed part runs the slow peer)")
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--first-seed", type=int, default=0,
                     help="0-1: the validation seeds the settings were chosen on; 2-3: the test split, scored once")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        speed(Path(tmp))
+        if not args.skip_speed:
+            speed(Path(tmp))
         if not args.skip_conditions:
             conditions(Path(tmp), args.seeds, args.first_seed)
 

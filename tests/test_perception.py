@@ -94,18 +94,22 @@ def test_the_fingertip_centre_is_fitted_not_one_radius_along_the_ray():
     points = _visible_finger(centre, up + 0.5 * away / np.linalg.norm(away), r, rng)
     heights = points @ up
     tip = fingertip(points, heights)
-    ray = fingertip_centre(tip, points, r, None)
+    behind = fingertip_centre(tip, points, r, None)
     fitted = fingertip_centre(tip, points, r, 0.6)
-    assert np.linalg.norm(ray - centre) > 0.003  # the old estimate: about half a radius off
+    assert np.linalg.norm(behind - centre) > 0.008  # one radius along the ray: more than a radius off here
     assert np.linalg.norm(fitted - centre) < 0.0015
-    # too few points, or a fit that puts the centre in front of the skin, falls back to the ray
-    np.testing.assert_allclose(fingertip_centre(tip, points[:3], r, 0.6), ray)
+    # too few points, a sphere the tip is not on, or one in front of the skin: one radius along the ray
+    np.testing.assert_allclose(fingertip_centre(tip, points, r, 0.6, min_points=len(points) + 1), behind)
+    np.testing.assert_allclose(fingertip_centre(tip, points, r, 0.6, max_offset=1e-4), behind)
     # the inside of a bowl of the finger's size, facing the camera: a sphere fits it exactly, but one
     # in front of the skin, which no finger is
     d = rng.normal(size=(4000, 3))
     bowl = centre + r * (d / np.linalg.norm(d, axis=1, keepdims=True))[d[:, 2] > 0]
     rim = bowl[np.argmin(bowl[:, 2])]
     np.testing.assert_allclose(fingertip_centre(rim, bowl, r, 2.0), fingertip_centre(rim, bowl, r, None))
+    # the minimum is a pixel count, chosen at 320 px wide like the other pixel settings
+    from demo2robot.perception.contacts import ContactConfig, scaled
+    assert scaled(ContactConfig(), 2.0).fit_min_points == 4 * ContactConfig().fit_min_points
 
 
 def test_fingertip_ignores_hand_pixels_far_from_the_touch():

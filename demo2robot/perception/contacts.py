@@ -28,6 +28,7 @@ class ContactConfig:
     # x finger_radius: the skin around the tip that a sphere is fitted to (fingertip_centre); None: the
     # centre is one radius behind the tip along the ray
     fit_support: float | None = 0.6
+    fit_min_points: int = 8  # fewer skin pixels there: no fit (a fixed camera at 0.9 m sees about 6)
     snap_distance: float = 0.02  # m: a fingertip further than this from the touched object is not on it
 
 
@@ -37,7 +38,8 @@ def scaled(config: ContactConfig, scale: float) -> ContactConfig:
     if scale == 1.0:
         return config
     return replace(config, fringe_px=max(1, round(config.fringe_px * scale)), ring_px=max(1, round(config.ring_px * scale)),
-                   min_blob_px=round(config.min_blob_px * scale ** 2), min_pixels=round(config.min_pixels * scale ** 2))
+                   min_blob_px=round(config.min_blob_px * scale ** 2), min_pixels=round(config.min_pixels * scale ** 2),
+                   fit_min_points=round(config.fit_min_points * scale ** 2))
 
 
 def fingertip_region(fingertips: np.ndarray, finger_px: float, hand: np.ndarray) -> np.ndarray:
@@ -96,16 +98,19 @@ def fingertip(hand_points: np.ndarray, heights: np.ndarray, touch_points: np.nda
 
 
 def fingertip_centre(tip: np.ndarray, hand_points: np.ndarray, radius: float, support: float | None,
-                     min_points: int = 8) -> np.ndarray:
+                     min_points: int = 8, max_offset: float = 0.3) -> np.ndarray:
     """The centre of the fingertip sphere whose visible skin includes `tip` (camera frame).
 
-    The tip is the hand's lowest point, which on a finger reaching down lies on its silhouette, not
-    where the view ray meets the sphere; so one radius along the ray misses the centre by about half
-    a radius. A sphere of the finger's radius fitted to the skin around the tip finds it (robust loss:
-    depth noise and the finger's shaft). The fitted sphere must show the camera the skin it was
-    fitted to (most of those points' outward normals face the camera), since a cap also fits a
-    concave sphere in front of it. Otherwise, or with too few points or support None, the centre is
-    one radius behind the tip along the ray."""
+    The tip is the hand's lowest point, which on a finger reaching down lies towards its silhouette,
+    not where the view ray meets the sphere; so one radius along the ray misses the centre (by 4-7 mm
+    on the bundled demos). A sphere of the finger's radius fitted to the skin within `support` radii
+    of the tip finds it (soft-L1 loss: depth noise and the finger's shaft). The fit is kept only if
+    it is a finger seen from outside: the tip on it (within `max_offset` radii of its surface) and
+    most of the fitted points' outward normals facing the camera (a cap also fits a concave sphere in
+    front of it). Otherwise, with fewer than `min_points` points, a failed fit, or support None, the
+    centre is one radius behind the tip along the ray. Weak: the fit needs noise well under the
+    fitted cap's depth (1.6 mm for 4.8 mm around an 8 mm tip); 1 mm of noise in every direction
+    already misleads it on a dense synthetic finger, where no check catches it."""
     ray = tip / np.linalg.norm(tip)
     behind = tip + radius * ray
     if support is None or len(hand_points) == 0:
@@ -117,8 +122,9 @@ def fingertip_centre(tip: np.ndarray, hand_points: np.ndarray, radius: float, su
     fit = least_squares(lambda c: np.linalg.norm(near - c, axis=1) - radius, behind, loss="soft_l1",
                         f_scale=0.1 * radius)
     c = fit.x
+    on_sphere = abs(np.linalg.norm(c - tip) - radius) < max_offset * radius
     facing = np.einsum("ij,ij->i", near - c, -near) > 0
-    return c if fit.success and facing.mean() > 0.5 else behind
+    return c if fit.success and on_sphere and facing.mean() > 0.5 else behind
 
 
 def contact_point(touch_points: np.ndarray, tip: np.ndarray | None, radius: float = 0.03, nearest: int = 8) -> np.ndarray:

@@ -111,7 +111,7 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
             i = int(np.argmin(dists))
             q, on_tip = transform(inverse(trackers[i].pose), p[None])[0], False
             if config.contact.point == "fingertip" and tip is not None:
-                centre = fingertip_centre(tip, hand_pts, config.contact.finger_radius, config.contact.fit_support)
+                centre = fingertip_centre(tip, hand_pts, ccfg.finger_radius, ccfg.fit_support, ccfg.fit_min_points)
                 on_surface = _fingertip_on_surface(centre, poses[k], trackers[i].pose, objects[i], trees[i], config.contact)
                 if on_surface is not None:
                     q, on_tip = on_surface, True
