@@ -86,7 +86,7 @@ def _visible_finger(centre, axis, radius, rng, noise=0.0005):
 def test_the_fingertip_centre_is_fitted_not_one_radius_along_the_ray():
     """A finger reaching down in front of an oblique camera: its lowest skin is on its silhouette, so
     one radius along the ray misses the centre; the fitted sphere finds it."""
-    from demo2robot.perception.contacts import fingertip, fingertip_centre
+    from demo2robot.perception.contacts import ContactConfig, fingertip, fingertip_centre, scaled
     rng = np.random.default_rng(0)
     up = np.array([0.0, -0.8, -0.6])  # the table's normal in the camera frame, towards the camera
     centre, r = np.array([0.02, 0.01, 0.5]), 0.008
@@ -108,7 +108,6 @@ def test_the_fingertip_centre_is_fitted_not_one_radius_along_the_ray():
     rim = bowl[np.argmin(bowl[:, 2])]
     np.testing.assert_allclose(fingertip_centre(rim, bowl, r, 2.0), fingertip_centre(rim, bowl, r, None))
     # the minimum is a pixel count, chosen at 320 px wide like the other pixel settings
-    from demo2robot.perception.contacts import ContactConfig, scaled
     assert scaled(ContactConfig(), 2.0).fit_min_points == 4 * ContactConfig().fit_min_points
 
 

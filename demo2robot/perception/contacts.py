@@ -28,7 +28,7 @@ class ContactConfig:
     # x finger_radius: the skin around the tip that a sphere is fitted to (fingertip_centre); None: the
     # centre is one radius behind the tip along the ray
     fit_support: float | None = 0.6
-    fit_min_points: int = 8  # fewer skin pixels there: no fit (a fixed camera at 0.9 m sees about 6)
+    fit_min_points: int = 8  # skin pixels within the support needed for a fit (a fixed camera at 0.9 m sees about 6)
     snap_distance: float = 0.02  # m: a fingertip further than this from the touched object is not on it
 
 
@@ -98,7 +98,7 @@ def fingertip(hand_points: np.ndarray, heights: np.ndarray, touch_points: np.nda
 
 
 def fingertip_centre(tip: np.ndarray, hand_points: np.ndarray, radius: float, support: float | None,
-                     min_points: int = 8, max_offset: float = 0.3) -> np.ndarray:
+                     min_points: int = ContactConfig.fit_min_points, max_offset: float = 0.3) -> np.ndarray:
     """The centre of the fingertip sphere whose visible skin includes `tip` (camera frame).
 
     The tip is the hand's lowest point, which on a finger reaching down lies towards its silhouette,
