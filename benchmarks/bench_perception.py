@@ -4,7 +4,9 @@ For every <task>_demo.mcap / <task>_target.mcap in a folder (default: recordings
   - template (demo) and target (scan) Chamfer distance to the true object: the mean of accuracy
     (fused -> true surface) and completeness (the part of the true surface any frame saw -> fused);
   - contact keypoint error: each true contact against the found contact of the same order, in the
-    output frame, traced back to the first frame;
+    output frame, traced back to the first frame; peer in the same process: the fingertip's centre one
+    radius behind the lowest skin along the ray (ContactConfig.fit_support None, the estimate before
+    stop 37);
   - camera trajectory error of the two odometry back-ends against the true camera poses, in the same
     process (open3d RGB-D odometry vs kiss-icp, both on the demo's frames without the hand).
 Goals (issue 5): Chamfer <= 3 mm, contact error <= 1 cm.
@@ -74,6 +76,10 @@ def main() -> None:
         t_demo = time.perf_counter() - t0
         tmpl = best_surface_errors(demo.templates, rec, gt, demo.frame)
         cerr = contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts])
+        # peer in the same process: the fingertip's centre one radius along the ray (before stop 37)
+        base = PerceptionConfig()
+        ray = process_demo(rec, replace(base, contact=replace(base.contact, fit_support=None)))
+        cerr_ray = contact_errors(rec, gt, ray.frame, [c.position for c in ray.contacts])
         odo = {m: trajectory_error(rec, gt, m) for m in ("rgbd", "kiss-icp")}
         trec, tgt = read_recording(target_path), read_ground_truth(target_path)
         t0 = time.perf_counter()
@@ -88,6 +94,7 @@ def main() -> None:
                            "completeness_mm": 1000 * e.completeness, "seen": e.seen_fraction} for n, e in tmpl],
             "contacts_found": len(demo.contacts), "contacts_true": len(gt.contacts),
             "contact_error_mm": [1000 * e for e in cerr],
+            "contact_error_ray_mm": [1000 * e for e in cerr_ray],
             "targets": [{"object": n, "chamfer_mm": 1000 * e.chamfer, "accuracy_mm": 1000 * e.accuracy,
                          "completeness_mm": 1000 * e.completeness} for n, e in targ],
             "target_without_tf_chamfer_mm": 1000 * targ_odo[0][1].chamfer,
@@ -99,6 +106,7 @@ def main() -> None:
             t = ", ".join(f"{d['object']} {d['chamfer_mm']:.2f}" for d in row["templates"])
             g = ", ".join(f"{d['object']} {d['chamfer_mm']:.2f}" for d in row["targets"])
             c = ", ".join(f"{e:.1f}" for e in row["contact_error_mm"])
+            c += "; ray " + ", ".join(f"{e:.1f}" for e in row["contact_error_ray_mm"])
             o = ", ".join(f"{m} {v['mean']:.1f}/{v['max']:.1f}" for m, v in row["odometry_mm"].items())
             print(f"{task}: template chamfer mm [{t}] | contacts {row['contacts_found']}/{row['contacts_true']} "
                   f"err mm [{c}] | target chamfer mm [{g}] (no /tf: {row['target_without_tf_chamfer_mm']:.2f}) | "
@@ -108,10 +116,15 @@ def main() -> None:
     else:
         tm = [d["chamfer_mm"] for r in rows for d in r["templates"]]
         tg = [r["targets"][0]["chamfer_mm"] for r in rows]
-        ce = [e for r in rows for e in r["contact_error_mm"]]
+        ce = np.array([e for r in rows for e in r["contact_error_mm"]])
+        cr = np.array([e for r in rows for e in r["contact_error_ray_mm"]])
+        both = np.isfinite(ce) & np.isfinite(cr)  # a contact not found (inf) is counted, not averaged
         print(f"summary: template chamfer mean {np.mean(tm):.2f} mm (max {np.max(tm):.2f}); target chamfer mean "
-              f"{np.mean(tg):.2f} mm (max {np.max(tg):.2f}); contact error mean {np.mean(ce):.1f} mm "
-              f"(max {np.max(ce):.1f}, {sum(e <= 10 for e in ce)}/{len(ce)} within 1 cm)")
+              f"{np.mean(tg):.2f} mm (max {np.max(tg):.2f}); contact error mean {np.mean(ce[both]):.1f} mm "
+              f"(max {np.max(ce[both]):.1f}, {int((ce <= 10).sum())}/{len(ce)} within 1 cm, "
+              f"{int((~np.isfinite(ce)).sum())} not found); peer, the centre along the ray: {np.mean(cr[both]):.1f} mm "
+              f"(max {np.max(cr[both]):.1f}, {int((cr <= 10).sum())} within 1 cm, {int((~np.isfinite(cr)).sum())} not "
+              f"found); ray / fitted {np.mean(cr[both]) / np.mean(ce[both]):.2f}x over the contacts both found")
 
 
 if __name__ == "__main__":
