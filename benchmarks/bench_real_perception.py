@@ -137,10 +137,11 @@ def conditions(tmp: Path, seeds: int, first_seed: int = 0) -> None:
                 verdicts.append("said")
                 notes.add(error.split(": ", 1)[-1][:60])
                 continue
-            err = contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts])
+            err = contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts],
+                                 [c.frames for c in demo.contacts])
             errors += [f"{1000 * e:.1f}" for e in err]
             specific = [w for w in demo.report.warnings if not w.startswith("hand landmarks unavailable")]
-            good = len(err) == len(gt.contacts) and max(err) < 0.01
+            good = len(demo.contacts) == len(gt.contacts) and max(err) < 0.01
             verdicts.append("good" if good else "said" if specific else "wrong")
             notes.update(w.split(" (")[0][:50] for w in specific)
         for v in verdicts:

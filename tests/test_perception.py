@@ -56,11 +56,13 @@ def test_demo_replay_meets_the_accuracy_goals(demo_out):
     assert err.chamfer < 0.003 and err.seen_fraction > 0.5
     rec, gt = read_recording(DEMO), read_ground_truth(DEMO)
     found = [np.array(c["position"]) for c in summary["contacts"]]
-    errors = contact_errors(rec, gt, summary["frame"], found)
-    assert max(errors) < 0.01, errors  # goal 1 cm; measured 2.8 and 1.1 mm (the fitted fingertip's centre snapped to the surface)
+    errors = contact_errors(rec, gt, summary["frame"], found, [c["frames"] for c in summary["contacts"]])
+    assert max(errors) < 0.01, errors  # goal 1 cm; measured 1.8 and 1.1 mm (the fitted fingertip's centre snapped to the surface)
     for c, p in zip(summary["contacts"], found):
         np.testing.assert_allclose(template.vertices[c["vertex"]], p, atol=1e-5)  # on the template surface
         assert 0 < c["confidence"] <= 1
+        assert c["estimate"] == "fingertip"  # a fingertip was seen on the object: no warning
+    assert not [w for w in summary["warnings"] if "touched pixels" in w]
 
 
 def _visible_finger(centre, axis, radius, rng, noise=0.0005):
@@ -234,3 +236,98 @@ def test_table_plane_is_identical_in_every_process():
     assert len(outs) == 1
     planes = np.frombuffer(bytes.fromhex(outs.pop().strip())).reshape(-1, 4)
     assert np.all(planes[:, 3] > 0) and np.allclose(np.linalg.norm(planes[:, :3], axis=1), 1)
+
+
+def _finger_beside_a_pen(hand_depth: float, rim_depth: float, pen_depth: float):
+    """A finger (the strict skin colour) whose 2 px rim only the loose colour model gives (arm, not
+    hand), beside a pen, on a table at 0.40 m: (analysis, depth, hand, rim, pen)."""
+    from demo2robot.perception.frames import FrameAnalysis
+    h, w = 60, 80
+    depth = np.full((h, w), 0.40, np.float32)
+    hand, rim, pen = np.zeros((h, w), bool), np.zeros((h, w), bool), np.zeros((h, w), bool)
+    hand[20:30, 10:36] = True
+    rim[18:32, 8:38] = True
+    rim &= ~hand
+    pen[15:35, 38:70] = True
+    depth[hand], depth[rim], depth[pen] = hand_depth, rim_depth, pen_depth
+    a = FrameAnalysis(table=None, above=hand | rim | pen, hand=hand, arm=hand | rim, fingertips=np.zeros((0, 2)),
+                      finger_px=0.0, objects=pen)
+    return a, depth, hand, rim, pen
+
+
+def test_a_touch_seen_only_beside_the_fingers_rim_is_found():
+    """The finger's front at 0.330 m, its rim (its side) receding to 0.340 m, against a pen at 0.348 m:
+    18 mm behind the front, past the 1 cm depth tolerance; beside the rim, 8 mm behind it. Counted as
+    arm, the rim hid the pen pixels next to it and took its depth out of the comparison."""
+    from demo2robot.perception.contacts import ContactConfig, touching_pixels
+    from demo2robot.perception.demo import _candidates, _touch_region
+    from demo2robot.perception.frames import FrameAnalysis
+
+    a, depth, hand, rim, pen = _finger_beside_a_pen(0.330, 0.340, 0.348)
+    config = ContactConfig()
+    region = _touch_region(a, depth, config)
+    touched = touching_pixels(depth, region, _candidates(a, region, config), config)
+    assert len(touched) >= config.min_pixels, len(touched)
+    assert pen.reshape(-1)[touched].all()
+    # the rim's depth is what lets the pen pass: with the finger's front alone nothing touches
+    assert len(touching_pixels(depth, hand, pen, config)) == 0
+    # a forearm well clear of the fingers still keeps its neighbours from counting
+    arm = hand | rim
+    arm[40:60, 0:80] = True
+    depth[40:60, :] = 0.348
+    a = FrameAnalysis(table=None, above=a.above | arm, hand=hand, arm=arm, fingertips=np.zeros((0, 2)), finger_px=0.0,
+                      objects=pen)
+    region = _touch_region(a, depth, config)
+    assert not region[45:].any()
+
+
+def test_a_finger_in_front_of_an_object_does_not_touch_it_through_its_rim():
+    """The rim joins the hand only at the hand's depth: edge pixels that see the pen 6 cm behind a
+    hovering finger (a RealSense's mixed pixels, or the loose colour model taking the object's edge)
+    would stretch the hand's depth range to the pen's and make it a touch."""
+    from demo2robot.perception.contacts import ContactConfig, touching_pixels
+    from demo2robot.perception.demo import _candidates, _touch_region
+
+    a, depth, hand, rim, pen = _finger_beside_a_pen(0.30, 0.36, 0.36)
+    config = ContactConfig()
+    region = _touch_region(a, depth, config)
+    assert not (region & rim).any()
+    assert len(touching_pixels(depth, region, _candidates(a, region, config), config)) == 0
+
+
+def test_a_missed_touch_is_counted_missed_and_does_not_shift_the_later_ones():
+    """contact_errors pairs by time: the demo's two touches, only the second found."""
+    from demo2robot.geometry.rigid import transform
+    rec, gt = read_recording(DEMO), read_ground_truth(DEMO)
+    T = gt_to_output(rec, gt, "camera_0")
+    first, second = sorted(gt.contacts, key=lambda c: c["stamp_ns"])
+    frame = min(range(len(rec.frames)), key=lambda k: abs(rec.frames[k].stamp_ns - second["stamp_ns"]))
+    p = transform(T @ gt.object_pose_at(second["object"], rec.frames[0].stamp_ns), np.array(second["position_object"])[None])[0]
+    errors = contact_errors(rec, gt, "camera_0", [p], [(frame + 1, frame + 3)])
+    assert errors[0] == float("inf") and errors[1] < 1e-9, errors
+    # by order (no spans), the second touch's contact is compared with the first touch
+    assert contact_errors(rec, gt, "camera_0", [p])[0] > 0.01
+
+
+def test_a_contact_placed_from_the_touched_pixels_is_said_to_be_so():
+    """No fingertip seen on the object: the contact is the touched pixels' median, which on the
+    simulated fixed camera lay 1.6 cm off (edge_entry, seed 1) with no warning; now one says so."""
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.perception.contacts import ContactConfig
+    from demo2robot.perception.demo import Contact, plausibility_warnings
+
+    box = Mesh(np.array([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0]], float), np.array([[0, 1, 2]]))
+    tip, pixels = (Contact(k, 0, np.zeros(3), 0, 5, (5, 9), 0.9, on) for k, on in ((0, True), (1, False)))
+    warnings = plausibility_warnings([box], [tip, pixels], [], ContactConfig())
+    assert len(warnings) == 1 and warnings[0].startswith("contact 1 was placed from the touched pixels"), warnings
+
+
+def test_contacts_json_says_which_estimate_each_contact_is_and_reads_it_back(demo_out, tmp_path):
+    from dataclasses import replace as dc_replace
+    from demo2robot.perception.outputs import read_demo, write_demo
+    out, _ = demo_out
+    demo = read_demo(out)
+    demo.contacts[1] = dc_replace(demo.contacts[1], from_fingertip=False)
+    summary = write_demo(demo, tmp_path / "out", read_recording(DEMO).intrinsics)
+    assert [c["estimate"] for c in summary["contacts"]] == ["fingertip", "touched pixels"]
+    assert [c.from_fingertip for c in read_demo(tmp_path / "out").contacts] == [True, False]

@@ -37,8 +37,8 @@ def _judge(rec, gt, demo, error):
     if demo is None:
         assert error, "no demo and no error"
         return "said"
-    err = contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts])
-    if len(err) == len(gt.contacts) and max(err) < 0.01:
+    err = contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts], [c.frames for c in demo.contacts])
+    if len(demo.contacts) == len(gt.contacts) and max(err) < 0.01:
         return "good"
     specific = [w for w in demo.report.warnings if not w.startswith(FALLBACK)]
     return "said" if specific else "wrong"

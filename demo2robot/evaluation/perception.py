@@ -68,16 +68,35 @@ def object_world_mesh(gt: GroundTruth, name: str, stamp: int) -> Mesh:
     return Mesh(transform(gt.object_pose_at(name, stamp), o.vertices), o.faces)
 
 
-def contact_errors(rec: Recording, gt: GroundTruth, frame: str, contacts: list[np.ndarray]) -> list[float]:
-    """Distance from each true contact (time order) to the found contact of the same order, in the output
-    frame at the first frame's object poses (where `demo` traces contacts back to)."""
+def contact_errors(rec: Recording, gt: GroundTruth, frame: str, contacts: list[np.ndarray],
+                   spans: list[tuple[int, int]] | None = None, slack: int = 2) -> list[float]:
+    """Distance from each true contact (time order) to its found contact, in the output frame at the
+    first frame's object poses (where `demo` traces contacts back to); inf where none was found.
+
+    With the found contacts' frame `spans`, a true contact's touch lasts from its frame (less `slack`)
+    to the next true contact's, and its found contact is one not yet paired whose span overlaps that
+    time: one that starts in it before one that started earlier, then the nearest start. A missed
+    touch then counts as missed instead of shifting every later pairing. Without spans, by order, as
+    a recipe's steps take the contacts (a missed or extra contact shifts the later steps)."""
+    if spans is not None and len(spans) != len(contacts):
+        raise ValueError(f"{len(spans)} spans for {len(contacts)} contacts")
     T = gt_to_output(rec, gt, frame)
-    stamp0 = rec.frames[0].stamp_ns
-    out = []
-    for k, c in enumerate(sorted(gt.contacts, key=lambda c: c["stamp_ns"])):
-        if k >= len(contacts):
+    stamps = np.array([f.stamp_ns for f in rec.frames])
+    truth = sorted(gt.contacts, key=lambda c: c["stamp_ns"])
+    starts = [int(np.argmin(np.abs(stamps - c["stamp_ns"]))) for c in truth] + [len(stamps) + slack]
+    out, used = [], set()
+    for k, c in enumerate(truth):
+        if spans is None:
+            j = k if k < len(contacts) else None
+        else:
+            lo, hi = starts[k] - slack, max(starts[k + 1] - slack, starts[k] + 1)
+            inside = [(a < lo, abs(a - starts[k]), j) for j, (a, b) in enumerate(spans)
+                      if j not in used and b >= lo and a < hi]
+            j = min(inside)[2] if inside else None
+            used.add(j)
+        if j is None:
             out.append(float("inf"))
             continue
-        p = transform(T @ gt.object_pose_at(c["object"], stamp0), np.array(c["position_object"])[None])[0]
-        out.append(float(np.linalg.norm(p - contacts[k])))
+        p = transform(T @ gt.object_pose_at(c["object"], int(stamps[0])), np.array(c["position_object"])[None])[0]
+        out.append(float(np.linalg.norm(p - contacts[j])))
     return out

@@ -17,6 +17,9 @@ import numpy as np
 @dataclass(frozen=True)
 class ContactConfig:
     fringe_px: int = 2  # the hand's own unclassified edge pixels: never object
+    # arm pixels this close to the hand and at its depth are its rim (a shaded finger's edge only the
+    # loose colour model finds) and touch like the hand; 0: they are arm, as before stop 38
+    rim_px: int = 2
     ring_px: int = 6  # how far from the hand mask an object pixel may be (pixels at 320x240)
     depth_tolerance: float = 0.01  # m between the hand's and the object's depth at the contact
     min_blob_px: int = 60  # object pixels must belong to a blob this large (not a sliver beside the hand)
@@ -38,6 +41,7 @@ def scaled(config: ContactConfig, scale: float) -> ContactConfig:
     if scale == 1.0:
         return config
     return replace(config, fringe_px=max(1, round(config.fringe_px * scale)), ring_px=max(1, round(config.ring_px * scale)),
+                   rim_px=max(1, round(config.rim_px * scale)) if config.rim_px else 0,
                    min_blob_px=round(config.min_blob_px * scale ** 2), min_pixels=round(config.min_pixels * scale ** 2),
                    fit_min_points=round(config.fit_min_points * scale ** 2))
 

@@ -10,7 +10,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -36,6 +36,9 @@ class Contact:
     frame: int  # first frame of the contact event
     frames: tuple[int, int]
     confidence: float
+    # where the fingertip was seen on the object (else placed from the touched pixels beside the hand,
+    # which lie up to a finger's width from where it presses)
+    from_fingertip: bool = True
 
 
 @dataclass
@@ -71,7 +74,7 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
 
     intr = rec.intrinsics
     ccfg = scaled(config.contact, analysis.pixel_scale)
-    regions = [_touch_region(a) for a in analysis]
+    regions = [_touch_region(a, f.depth, ccfg) for f, a in zip(rec.frames, analysis)]
     touching = [touching_pixels(f.depth, r, _candidates(a, r, ccfg), ccfg) for f, a, r in zip(rec.frames, analysis, regions)]
     spans = events([len(t) for t in touching], ccfg)
     if not spans:
@@ -102,7 +105,8 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
         if k in span_of and len(touching[k]):
             mask = np.zeros(f.depth.size, bool)
             mask[touching[k]] = True
-            hand_pts, _ = backproject(f.depth, intr, hand_core(regions[k]))
+            # the fingertip from the hand itself: the rim's edge pixels would pass for its lowest point
+            hand_pts, _ = backproject(f.depth, intr, hand_core(regions[k] & a.hand))
             touch_pts = backproject(f.depth, intr, mask.reshape(f.depth.shape))[0]
             tip = fingertip(hand_pts, a.plane.height(hand_pts), touch_pts)
             p = transform(poses[k], contact_point(touch_pts, tip)[None])[0]
@@ -132,7 +136,8 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
             continue
         mine = [s for s in samples[e] if s[1] == obj]
         # fingertip estimates, where there are any, are nearer the true point than the touched pixels
-        mine = [s for s in mine if s[3]] or mine
+        on_tip = [s for s in mine if s[3]]
+        mine = on_tip or mine
         pts = np.array([s[2] for s in mine])
         # the first frames of a touch, before the object moves with the hand, are the most reliable
         p = np.median(pts[: max(3, len(pts) // 2)], axis=0)
@@ -141,13 +146,14 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
         conf = min(1.0, len(pts) / 3) * float(np.exp(-spread / 0.01))
         if obj not in used:
             used.append(obj)
-        contacts.append(Contact(len(contacts), obj, objects[obj].vertices[vid], int(vid), a, (a, b), round(conf, 3)))
+        contacts.append(Contact(len(contacts), obj, objects[obj].vertices[vid], int(vid), a, (a, b), round(conf, 3),
+                                bool(on_tip)))
     if not contacts:
         raise InputError(rec.path, "no hand-object contact found (" + "; ".join(dropped or ["no touch traced to an object"]) + ")")
     contacts = _merge(contacts, config.contact.merge_distance)
     # templates: the touched objects, in the order they are first touched
     order = {old: new for new, old in enumerate(used)}
-    contacts = [Contact(c.index, order[c.object], c.position, c.vertex, c.frame, c.frames, c.confidence) for c in contacts]
+    contacts = [replace(c, object=order[c.object]) for c in contacts]
     templates = [objects[i] for i in used]
     report = scene_report(analysis, frame_name, verdicts)
     report.warnings.extend(dropped + plausibility_warnings(templates, contacts, analysis, ccfg)
@@ -186,8 +192,8 @@ MIN_CONFIDENCE = 0.5
 
 def plausibility_warnings(templates: list[Mesh], contacts: list[Contact], analysis: SceneAnalysis, config) -> list[str]:
     """What a person checking the result would question: sizes no hand-held object has, unsure
-    contacts, a contact in the frame the hand first appears in (it came in touching: a print taken
-    for skin?)."""
+    contacts, a contact not placed by a fingertip, a contact in the frame the hand first appears in (it
+    came in touching: a print taken for skin?)."""
     out = []
     for k, m in enumerate(templates):
         size = float(np.ptp(m.vertices, axis=0).max()) if m.n_vertices else 0.0
@@ -199,6 +205,9 @@ def plausibility_warnings(templates: list[Mesh], contacts: list[Contact], analys
         if c.confidence < MIN_CONFIDENCE:
             out.append(f"contact {c.index} has confidence {c.confidence:.2f} (under {MIN_CONFIDENCE}): "
                        "the touch was seen in few frames or its position scatters")
+        if not c.from_fingertip:
+            out.append(f"contact {c.index} was placed from the touched pixels beside the hand: the fingertip was "
+                       "not seen on the object, and the point may be a finger's width (1-2 cm) from where it pressed")
         if first_hand is not None and c.frame <= first_hand:
             out.append(f"contact {c.index} starts in frame {c.frame}, where the hand first appears: "
                        "it was never seen reaching the object (is something on the object taken for skin?)")
@@ -239,11 +248,31 @@ def skin_coloured_warnings(contacts: list[Contact], rec: Recording, analysis: Sc
     return out
 
 
-def _touch_region(a: FrameAnalysis) -> np.ndarray:
-    """What may touch: the fingertips where the landmarks are known, else the whole hand mask."""
+def _touch_region(a: FrameAnalysis, depth: np.ndarray, config) -> np.ndarray:
+    """What may touch: the fingertips where the landmarks are known, else the whole hand mask; with the
+    hand's own rim either way (`hand_rim`)."""
+    hand = a.hand | hand_rim(a.hand, a.arm, depth, config.rim_px, config.depth_tolerance)
     if len(a.fingertips):
-        return fingertip_region(a.fingertips, a.finger_px, a.hand)
-    return a.hand
+        return fingertip_region(a.fingertips, a.finger_px, hand)
+    return hand
+
+
+def hand_rim(hand: np.ndarray, arm: np.ndarray, depth: np.ndarray, width: int, tolerance: float) -> np.ndarray:
+    """The arm pixels hugging the hand (within `width` px) at the hand's depth there (within
+    `tolerance` of the hand pixels around them): a shaded finger's edge that only the loose colour
+    model finds. Counted as arm, that rim hid the object pixels right beside a touching finger
+    (`_candidates` keeps clear of the arm) and took its depth out of the comparison, so touches seen
+    only there went unnoticed. Rim pixels at another depth (an edge pixel that sees the object or the
+    table behind the finger) stay out: their depth would let a finger in front of an object touch it."""
+    import cv2
+    if width <= 0 or not hand.any():
+        return np.zeros_like(hand)
+    k = np.ones((2 * width + 1,) * 2, np.uint8)
+    valid = hand & (depth > 0)
+    near = cv2.dilate(hand.astype(np.uint8), k).astype(bool) & arm & ~hand & (depth > 0)
+    d_max = cv2.dilate(np.where(valid, depth, 0).astype(np.float32), k)
+    d_min = cv2.erode(np.where(valid, depth, 100.0).astype(np.float32), k)
+    return near & (depth >= d_min - tolerance) & (depth <= d_max + tolerance)
 
 
 def _candidates(a: FrameAnalysis, region: np.ndarray, config) -> np.ndarray:
@@ -285,9 +314,10 @@ def _merge(contacts: list[Contact], distance: float) -> list[Contact]:
     for c in contacts:
         prev = out[-1] if out else None
         if prev is not None and prev.object == c.object and np.linalg.norm(prev.position - c.position) < distance:
-            best = prev if prev.confidence >= c.confidence else c
+            # a fingertip's estimate before the touched pixels' (see process_demo), then the more confident
+            best = max((prev, c), key=lambda x: (x.from_fingertip, x.confidence))
             out[-1] = Contact(prev.index, c.object, best.position, best.vertex, prev.frame, (prev.frames[0], c.frames[1]),
-                              max(prev.confidence, c.confidence))
+                              max(prev.confidence, c.confidence), best.from_fingertip)
         else:
-            out.append(Contact(len(out), c.object, c.position, c.vertex, c.frame, c.frames, c.confidence))
+            out.append(replace(c, index=len(out)))
     return out

@@ -31,7 +31,8 @@ def write_demo(demo: Demo, out: Path, intr: Intrinsics) -> dict:
         "templates": [{"index": k, "mesh": template_name(k), "vertices": m.n_vertices} for k, m in enumerate(demo.templates)],
         "contacts": [{"id": c.index, "template": c.object, "mesh": template_name(c.object),
                       "position": [round(float(x), 6) for x in c.position], "vertex": c.vertex,
-                      "frame_index": c.frame, "frames": list(c.frames), "confidence": c.confidence}
+                      "frame_index": c.frame, "frames": list(c.frames), "confidence": c.confidence,
+                      "estimate": "fingertip" if c.from_fingertip else "touched pixels"}
                      for c in demo.contacts],
     }
     if demo.report is not None:
@@ -76,7 +77,8 @@ def read_demo(folder: Path) -> Demo:
         summary = json.loads((folder / "contacts.json").read_text())
         templates = [load_mesh(folder / t["mesh"]) for t in summary["templates"]]
         contacts = [Contact(c["id"], c["template"], np.array(c["position"], float), c["vertex"], c["frame_index"],
-                            tuple(c["frames"]), c["confidence"]) for c in summary["contacts"]]
+                            tuple(c["frames"]), c["confidence"], c.get("estimate", "fingertip") == "fingertip")
+                    for c in summary["contacts"]]
         report = PerceptionReport.from_json(summary["perception"]) if "perception" in summary else None
     except (OSError, KeyError, TypeError, ValueError) as exc:
         raise InputError(folder, f"is not a processed demo folder (contacts.json and its templates): {exc}") from None
