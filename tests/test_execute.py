@@ -3,6 +3,7 @@ streams respect every limit, and the transferred keypoints land on the right sem
 synthetic targets."""
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -605,6 +606,10 @@ def test_a_recipe_can_name_a_processed_demo_folder_and_a_scanned_mesh(tmp_path_f
         raise AssertionError("the dry run above keeps this stage")
     demo, _ = cached_stage("demo", [demo_rec], PerceptionConfig(), not_cached)
     (scan, _), _ = cached_stage("scan", [target_rec], PerceptionConfig(), not_cached)
+    # the bundled peel demo has no warning of its own since stop 38 (its first touch is seen in 9
+    # frames): the folder's report carries one more, which must travel into the run
+    own = list(demo.report.warnings)
+    demo = replace(demo, report=replace(demo.report, warnings=own + ["a warning the test added to the folder"]))
     write_demo(demo, tmp / "demo", read_recording(demo_rec, max_frames=1).intrinsics)
     write_scan(scan, tmp / "target.ply", all_objects=False)
     data = yaml.safe_load((ROOT / "recipes" / "peel_banana.yaml").read_text())
@@ -622,10 +627,9 @@ def test_a_recipe_can_name_a_processed_demo_folder_and_a_scanned_mesh(tmp_path_f
         assert np.linalg.norm(np.subtract(a["position"], b["position"])) < 0.03, (a, b)
     assert semantic_hits("peel_banana", summary) == semantic_hits("peel_banana", reference)
     # the demo's warnings travel with its folder into the run: stderr and the summary
-    assert demo.report.warnings, "the simulated demo has at least the landmark fallback's warning"
     assert summary["warnings"] == [f"demo: {w}" for w in demo.report.warnings]
-    assert reference["warnings"][:len(demo.report.warnings)] == summary["warnings"]
-    assert f"WARNING: demo: {demo.report.warnings[0]}" in proc.stderr
+    assert reference["warnings"][:len(own)] == [f"demo: {w}" for w in own]
+    assert "WARNING: demo: a warning the test added to the folder" in proc.stderr
     save_mesh(scan.target, tmp / "bare.ply")  # no frame in its header
     data["target"] = str(tmp / "bare.ply")
     recipe.write_text(yaml.safe_dump(data))

@@ -309,7 +309,7 @@ def _fingertip_on_surface(centre: np.ndarray, T_world_cam: np.ndarray, T_world_o
 
 def _merge(contacts: list[Contact], distance: float) -> list[Contact]:
     """One touch that flickers off for a few frames is one contact: merge neighbours in time on the same
-    object that trace back to the same place (keeping the more confident estimate)."""
+    object that trace back to the same place (keeping a fingertip's estimate, else the more confident)."""
     out: list[Contact] = []
     for c in contacts:
         prev = out[-1] if out else None
