@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from demo2robot.errors import InputError
-from demo2robot.evaluation.perception import contact_errors, gt_to_output, object_world_mesh, surface_error
+from demo2robot.evaluation.perception import demo_contact_errors, gt_to_output, object_world_mesh, surface_error
 from demo2robot.geometry.rigid import inverse
 from demo2robot.io.recording import read_ground_truth, read_recording
 from demo2robot.perception.demo import process_demo
@@ -76,12 +76,6 @@ def run_demo(rec, config):
         return process_demo(rec, config), ""
     except InputError as e:
         return None, str(e)
-
-
-def demo_contact_errors(rec, gt, demo) -> list[float]:
-    if demo is None:
-        return [float("inf")] * len(gt.contacts)
-    return contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts], [c.frames for c in demo.contacts])
 
 
 def print_contacts(row: dict, rest: str = "") -> None:

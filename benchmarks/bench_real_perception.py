@@ -119,7 +119,7 @@ def overlay(rec, out: Path, frames=(0, 40, 60, 73)) -> None:
 
 
 def conditions(tmp: Path, seeds: int, first_seed: int = 0) -> None:
-    from demo2robot.evaluation.perception import contact_errors
+    from demo2robot.evaluation.perception import demo_contact_errors
     from demo2robot.io.recording import read_ground_truth, read_recording
     from demo2robot.simulation.conditions import record_condition
     print(f"\n## Conditions (banana, seeds {first_seed}-{first_seed + seeds - 1})\n")
@@ -137,8 +137,7 @@ def conditions(tmp: Path, seeds: int, first_seed: int = 0) -> None:
                 verdicts.append("said")
                 notes.add(error.split(": ", 1)[-1][:60])
                 continue
-            err = contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts],
-                                 [c.frames for c in demo.contacts])
+            err = demo_contact_errors(rec, gt, demo)
             errors += [f"{1000 * e:.1f}" for e in err]
             specific = [w for w in demo.report.warnings if not w.startswith("hand landmarks unavailable")]
             good = len(demo.contacts) == len(gt.contacts) and max(err) < 0.01

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from demo2robot.errors import InputError
-from demo2robot.evaluation.perception import contact_errors
+from demo2robot.evaluation.perception import demo_contact_errors
 from demo2robot.io.recording import read_ground_truth, read_recording
 from demo2robot.perception.demo import process_demo
 from demo2robot.perception.frames import PerceptionConfig
@@ -37,7 +37,7 @@ def _judge(rec, gt, demo, error):
     if demo is None:
         assert error, "no demo and no error"
         return "said"
-    err = contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts], [c.frames for c in demo.contacts])
+    err = demo_contact_errors(rec, gt, demo)
     if len(demo.contacts) == len(gt.contacts) and max(err) < 0.01:
         return "good"
     specific = [w for w in demo.report.warnings if not w.startswith(FALLBACK)]

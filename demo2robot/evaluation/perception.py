@@ -93,10 +93,19 @@ def contact_errors(rec: Recording, gt: GroundTruth, frame: str, contacts: list[n
             inside = [(a < lo, abs(a - starts[k]), j) for j, (a, b) in enumerate(spans)
                       if j not in used and b >= lo and a < hi]
             j = min(inside)[2] if inside else None
-            used.add(j)
+            if j is not None:
+                used.add(j)
         if j is None:
             out.append(float("inf"))
             continue
         p = transform(T @ gt.object_pose_at(c["object"], int(stamps[0])), np.array(c["position_object"])[None])[0]
         out.append(float(np.linalg.norm(p - contacts[j])))
     return out
+
+
+def demo_contact_errors(rec: Recording, gt: GroundTruth, demo) -> list[float]:
+    """contact_errors for a perception.demo.Demo, paired by time; a demo that failed (None) misses every
+    touch."""
+    if demo is None:
+        return [float("inf")] * len(gt.contacts)
+    return contact_errors(rec, gt, demo.frame, [c.position for c in demo.contacts], [c.frames for c in demo.contacts])
