@@ -98,6 +98,21 @@ def test_learned_skin_model_finds_dim_skin_where_the_fixed_box_fails():
         assert model.classify(other[None]).mean() < 0.02
 
 
+def test_learned_skin_model_ignores_what_the_landmarks_also_cover():
+    """Landmarks drawn a finger wide (or set partly off the hand) also cover what the hand is over:
+    in seed 10 of the simulated carrot demo nearly half the pixels under them were the teal kettle.
+    The model must be the skin's colour, not the mix: the mix's model took the kettle for skin."""
+    from demo2robot.perception.skin_colour import SkinColourModel
+    rng = np.random.default_rng(1)
+    skin = np.clip(np.array([190, 130, 115]) * rng.uniform(0.6, 1.2, (1100, 1)) + rng.normal(0, 3, (1100, 3)), 0, 255)
+    teal = np.clip(np.array([30, 140, 135]) * rng.uniform(0.6, 1.2, (900, 1)) + rng.normal(0, 3, (900, 3)), 0, 255)
+    samples = np.concatenate([skin, teal]).astype(np.uint8)[rng.permutation(2000)]
+    model = SkinColourModel.learn(samples, 45)
+    assert model.classify(skin.astype(np.uint8)[None]).mean() > 0.95
+    assert model.classify(teal.astype(np.uint8)[None]).mean() < 0.02
+    assert abs(model.share - 0.55) < 0.03 and model.describe()["dominant_share"] == model.share
+
+
 class _FakeLandmarks:
     """A landmark model that reports a hand where the test drew it (MediaPipe cannot see drawings)."""
     name = "fake"

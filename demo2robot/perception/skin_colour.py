@@ -36,6 +36,36 @@ def _features(color: np.ndarray) -> np.ndarray:
     return np.stack([r, g, np.log(total + 1.0)], axis=-1)
 
 
+# in (r, g): about 4 sd of one person's skin under dim light (sd 0.019 per axis in the constructed
+# case of the real recording's r 0.27-0.36, where 0.05 left 4 % of the skin outside), and well inside
+# the gap to what a hand is seen over (the simulator's teal kettle: 0.3 away)
+DOMINANT_RADIUS = 0.08
+
+
+def dominant_colour(rg: np.ndarray, radius: float = DOMINANT_RADIUS, bin_size: float = 0.01) -> np.ndarray:
+    """Which of the (N, 2) chromaticities belong to their dominant colour: the disc of `radius` that
+    holds the most of them, refined by a few median steps. The pixels under hand landmarks are mostly
+    skin, but a skeleton drawn a finger wide (or a landmark set partly off the hand: seed 10 of the
+    simulated carrot task put half of it on the teal kettle under the fingers) also covers what lies
+    under and beside the fingers. Their median was then neither colour, and the model it centred took
+    the kettle for skin."""
+    from scipy.ndimage import convolve
+    n = int(round(1 / bin_size))
+    hist, _, _ = np.histogram2d(rg[:, 0], rg[:, 1], bins=n, range=[[0, 1], [0, 1]])
+    r = int(round(radius / bin_size))
+    y, x = np.mgrid[-r:r + 1, -r:r + 1]
+    counts = convolve(hist, (x * x + y * y <= r * r).astype(float), mode="constant")
+    i, j = np.unravel_index(np.argmax(counts), counts.shape)
+    centre = (np.array([i, j]) + 0.5) * bin_size
+    for _ in range(5):
+        mine = np.linalg.norm(rg - centre, axis=1) <= radius
+        new = np.median(rg[mine], axis=0)
+        if np.allclose(new, centre, atol=1e-4):
+            break
+        centre = new
+    return np.linalg.norm(rg - centre, axis=1) <= radius
+
+
 @dataclass(frozen=True)
 class SkinColourModel:
     """A Gaussian in (r, g, log brightness) learned from one recording's hand pixels."""
@@ -45,6 +75,7 @@ class SkinColourModel:
     pixels: int  # how many pixels it was learned from
     min_brightness: float  # darker pixels are never classified (their chromaticity is noise)
     threshold: float = 11.34  # squared Mahalanobis distance: chi-square 3 dof, 99 %
+    share: float = 1.0  # of the samples, the part in the dominant colour that the model was learned from
 
     @staticmethod
     def learn(samples: np.ndarray, min_brightness: float) -> "SkinColourModel":
@@ -53,13 +84,21 @@ class SkinColourModel:
         f = _features(samples[None])[0]
         ok = np.exp(f[:, 2]) >= min_brightness
         f = f[ok] if ok.sum() >= 20 else f
-        # robust: drop the outer 10 % (background at the mask's edge), then fit
-        med = np.median(f, axis=0)
+        # robust: drop the outer 10 % (background at the mask's edge), then fit. Landmarks drawn a finger
+        # wide (or set partly off the hand) also cover what the hand is over; where that is more than the
+        # 10 % the trim drops, centre on the skin's own colour and keep only the skin's share.
+        # Not the dominant disc itself: its edge would cut the tails of shaded skin, which the
+        # covariance needs. (Above 0.9 the trim already does it; leaving out the few off-colour samples
+        # there moved two simulated demos' contacts by chance, not for the better.)
+        mine = dominant_colour(f[:, :2])
+        share = float(mine.mean())
+        keep = 0.9 if share >= 0.9 else 0.9 * share
+        med = np.median(f if share >= 0.9 else f[mine], axis=0)
         scale = np.array([0.01, 0.01, 0.3])
         d = np.linalg.norm((f - med) / scale, axis=1)
-        core = f[d <= np.percentile(d, 90)]
+        core = f[d <= np.percentile(d, 100 * keep)]
         cov = np.cov(core.T) + np.diag([0.006 ** 2, 0.006 ** 2, 0.15 ** 2])
-        return SkinColourModel(core.mean(axis=0), cov, int(len(samples)), min_brightness)
+        return SkinColourModel(core.mean(axis=0), cov, int(len(samples)), min_brightness, share=round(share, 3))
 
     def distance2(self, color: np.ndarray) -> np.ndarray:
         d = _features(color) - self.mean
@@ -74,4 +113,5 @@ class SkinColourModel:
         sd = np.sqrt(np.diag(self.cov))
         return {"r": round(float(self.mean[0]), 3), "g": round(float(self.mean[1]), 3),
                 "brightness": round(float(np.exp(self.mean[2])), 1), "r_sd": round(float(sd[0]), 3),
-                "g_sd": round(float(sd[1]), 3), "log_brightness_sd": round(float(sd[2]), 3), "pixels": self.pixels}
+                "g_sd": round(float(sd[1]), 3), "log_brightness_sd": round(float(sd[2]), 3), "pixels": self.pixels,
+                "dominant_share": self.share}
