@@ -111,6 +111,10 @@ def test_learned_skin_model_ignores_what_the_landmarks_also_cover():
     assert model.classify(skin.astype(np.uint8)[None]).mean() > 0.95
     assert model.classify(teal.astype(np.uint8)[None]).mean() < 0.02
     assert abs(model.share - 0.55) < 0.03 and model.describe()["dominant_share"] == model.share
+    # one exact colour (a flat, saturated image): every disc around it ties, and the model must still be it
+    flat = np.tile(np.array([190, 130, 115], np.uint8), (500, 1))
+    model = SkinColourModel.learn(flat, 45)
+    assert model.share == 1.0 and np.isfinite(model.cov).all() and model.classify(flat[None]).all()
 
 
 class _FakeLandmarks:

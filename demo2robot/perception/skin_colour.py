@@ -55,10 +55,13 @@ def dominant_colour(rg: np.ndarray, radius: float = DOMINANT_RADIUS, bin_size: f
     r = int(round(radius / bin_size))
     y, x = np.mgrid[-r:r + 1, -r:r + 1]
     counts = convolve(hist, (x * x + y * y <= r * r).astype(float), mode="constant")
-    i, j = np.unravel_index(np.argmax(counts), counts.shape)
+    # ties (one colour fills every disc around it) go to a disc centred on samples, not beside them
+    i, j = np.unravel_index(np.argmax(counts + 1e-3 * hist), counts.shape)
     centre = (np.array([i, j]) + 0.5) * bin_size
     for _ in range(5):
         mine = np.linalg.norm(rg - centre, axis=1) <= radius
+        if not mine.any():
+            break
         new = np.median(rg[mine], axis=0)
         if np.allclose(new, centre, atol=1e-4):
             break
@@ -85,15 +88,14 @@ class SkinColourModel:
         ok = np.exp(f[:, 2]) >= min_brightness
         f = f[ok] if ok.sum() >= 20 else f
         # robust: drop the outer 10 % (background at the mask's edge), then fit. Landmarks drawn a finger
-        # wide (or set partly off the hand) also cover what the hand is over; where that is more than the
-        # 10 % the trim drops, centre on the skin's own colour and keep only the skin's share.
-        # Not the dominant disc itself: its edge would cut the tails of shaded skin, which the
-        # covariance needs. (Above 0.9 the trim already does it; leaving out the few off-colour samples
-        # there moved two simulated demos' contacts by chance, not for the better.)
+        # wide (or set partly off the hand) also cover what the hand is over; where more than the 10 %
+        # lie outside the commonest colour (taken to be the skin's), centre on it and keep its share.
+        # Not its disc itself: the disc's edge would cut the tails of shaded skin, which the covariance needs
         mine = dominant_colour(f[:, :2])
         share = float(mine.mean())
-        keep = 0.9 if share >= 0.9 else 0.9 * share
-        med = np.median(f if share >= 0.9 else f[mine], axis=0)
+        mixed = share < 0.9 and mine.sum() >= 20
+        keep = 0.9 * share if mixed else 0.9
+        med = np.median(f[mine] if mixed else f, axis=0)
         scale = np.array([0.01, 0.01, 0.3])
         d = np.linalg.norm((f - med) / scale, axis=1)
         core = f[d <= np.percentile(d, 100 * keep)]
