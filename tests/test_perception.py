@@ -62,7 +62,21 @@ def test_demo_replay_meets_the_accuracy_goals(demo_out):
         np.testing.assert_allclose(template.vertices[c["vertex"]], p, atol=1e-5)  # on the template surface
         assert 0 < c["confidence"] <= 1
         assert c["estimate"] == "fingertip"  # a fingertip was seen on the object: no warning
-    assert not [w for w in summary["warnings"] if "touched pixels" in w]
+    assert not [w for w in summary["warnings"] if "touched pixels" in w or "no touch was seen" in w]
+
+
+def test_a_touch_the_hand_hid_is_said_to_be_missing(tmp_path):
+    """Seed 11 of the carrot demo (a validation seed): the first hold is behind the hand, no frame
+    shows hand and carrot at one depth, and `demo` finds one contact for two touches. It must say so."""
+    rec = tmp_path / "pull_out_carrot_demo.mcap"
+    proc = run_cli("record", "--scene", "pull_out_carrot", "--role", "demo", "--seed", 11, "--out", rec)
+    assert proc.returncode == 0, proc.stderr
+    proc = run_cli("demo", rec, "--out", tmp_path / "out", "--json")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert len(summary["contacts"]) == 1 and len(read_ground_truth(rec).contacts) == 2
+    hidden = [w for w in summary["warnings"] if "no touch was seen" in w]
+    assert len(hidden) == 1 and "frames 25-34" in hidden[0], summary["warnings"]
 
 
 def _visible_finger(centre, axis, radius, rng, noise=0.0005):

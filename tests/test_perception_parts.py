@@ -201,3 +201,17 @@ def test_fixed_camera_fallback_takes_what_came_in_from_the_border():
     floating[20:60, 20:60] = True  # something new that did not come from the border: not an arm
     hand, arm = arm_from_border(floating, floating, depth, focal=300.0)
     assert not arm.any()
+
+
+def test_a_dwell_at_an_object_with_no_touch_seen_is_reported_and_a_seen_touch_is_not():
+    from demo2robot.perception.unseen_touch import unseen_dwells
+    stamps = np.arange(20) * 100_000_000  # 10 Hz
+    d = [None] * 3 + [0.05] * 6 + [0.2] * 11  # the hand within 5 cm of an object in frames 3-8
+    assert unseen_dwells(d, stamps, []) == [(3, 8)]
+    assert unseen_dwells(d, stamps, [(14, 16)]) == [(3, 8)]  # a touch elsewhere does not explain it
+    assert unseen_dwells(d, stamps, [(7, 7)]) == []  # seen, if only in one frame
+    assert unseen_dwells(d, stamps, [(9, 11)]) == []  # seen as the hand left
+    assert unseen_dwells(d[:5] + [0.2] * 15, stamps, []) == []  # 0.1 s: passing by, not a dwell
+    assert unseen_dwells([x if x is None else x + 0.05 for x in d], stamps, []) == []  # 10 cm away
+    assert unseen_dwells(d, stamps * 3, []) == [(3, 8)]  # at 3.3 Hz too
+    assert unseen_dwells(d[:4] + [0.05] * 2 + [0.2] * 14, stamps * 3, []) == [(3, 5)]  # 0.6 s at 3.3 Hz

@@ -25,6 +25,7 @@ from demo2robot.perception.fusion import RegionVerdict, fuse_objects
 from demo2robot.perception.report import PerceptionReport, scene_report
 from demo2robot.perception.pointcloud import backproject
 from demo2robot.perception.tracking import ObjectTracker
+from demo2robot.perception.unseen_touch import NEAR, hand_object_distance, unseen_dwells
 
 
 @dataclass(frozen=True)
@@ -157,7 +158,8 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
     templates = [objects[i] for i in used]
     report = scene_report(analysis, frame_name, verdicts)
     report.warnings.extend(dropped + plausibility_warnings(templates, contacts, analysis, ccfg)
-                           + skin_coloured_warnings(contacts, rec, analysis, poses[0]))
+                           + skin_coloured_warnings(contacts, rec, analysis, poses[0])
+                           + unseen_touch_warnings(rec, analysis, poses, spans))
     return Demo(str(rec.path), frame_name, templates, contacts, poses, rec.frames[0].color.copy(),
                 hand_frames, n_fuse, analysis.hands.backend, report)
 
@@ -246,6 +248,24 @@ def skin_coloured_warnings(contacts: list[Contact], rec: Recording, analysis: Sc
                        f"within {SKIN_NEAR_CONTACT * 100:.0f} cm, a print?): the hand's outline there, and so the "
                        "contact, is uncertain")
     return out
+
+
+def unseen_touch_warnings(rec: Recording, analysis: SceneAnalysis, poses: list[np.ndarray],
+                          spans: list[tuple[int, int]]) -> list[str]:
+    """A warning per dwell of the hand at an object with no touch seen in it (unseen_touch.py), judged
+    against the objects where the first frame saw them."""
+    from scipy.spatial import cKDTree
+    intr = rec.intrinsics
+    objects = transform(poses[0], backproject(rec.frames[0].depth, intr, analysis[0].objects)[0])
+    if len(objects) == 0:
+        return []
+    tree = cKDTree(objects)
+    dist = [hand_object_distance(transform(P, backproject(f.depth, intr, a.hand)[0]), tree)
+            for f, a, P in zip(rec.frames, analysis, poses)]
+    stamps = np.array([f.stamp_ns for f in rec.frames])
+    return [f"the hand stayed within {NEAR * 100:.0f} cm of an object in frames {a}-{b} "
+            f"({(stamps[b] - stamps[a]) / 1e9:.1f} s) and no touch was seen there: a touch hidden behind the "
+            "hand may be missing from the contacts" for a, b in unseen_dwells(dist, stamps, spans)]
 
 
 def _touch_region(a: FrameAnalysis, depth: np.ndarray, config) -> np.ndarray:

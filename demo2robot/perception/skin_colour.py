@@ -78,7 +78,7 @@ class SkinColourModel:
     pixels: int  # how many pixels it was learned from
     min_brightness: float  # darker pixels are never classified (their chromaticity is noise)
     threshold: float = 11.34  # squared Mahalanobis distance: chi-square 3 dof, 99 %
-    share: float = 1.0  # of the samples, the part in the dominant colour that the model was learned from
+    share: float = 1.0  # of the samples, the part in their commonest colour (under 0.9 the model centres on it)
 
     @staticmethod
     def learn(samples: np.ndarray, min_brightness: float) -> "SkinColourModel":
