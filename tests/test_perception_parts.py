@@ -204,13 +204,24 @@ def test_fixed_camera_fallback_takes_what_came_in_from_the_border():
 
 
 def test_a_dwell_at_an_object_with_no_touch_seen_is_reported_and_a_seen_touch_is_not():
-    from demo2robot.perception.unseen_touch import unseen_dwells
+    from scipy.spatial import cKDTree
+    from demo2robot.perception.unseen_touch import hand_object_distance, unseen_dwells
+    rng = np.random.default_rng(0)
+    tree = cKDTree(rng.uniform(0, 0.1, (500, 3)) * [1, 1, 0])  # an object's top face, z = 0
+    hand = rng.uniform(0, 0.1, (400, 3)) * [1, 1, 0] + [0, 0, 0.05]
+    hand[:10, 2] = 0.001  # a few mixed edge pixels on the surface do not decide it
+    assert abs(hand_object_distance(hand, tree) - 0.05) < 0.005
+    assert hand_object_distance(hand + [0, 0, 0.2], tree) == 0.08  # past the bound: the bound
+    assert hand_object_distance(hand[:0], tree) is None
     stamps = np.arange(20) * 100_000_000  # 10 Hz
     d = [None] * 3 + [0.05] * 6 + [0.2] * 11  # the hand within 5 cm of an object in frames 3-8
     assert unseen_dwells(d, stamps, []) == [(3, 8)]
     assert unseen_dwells(d, stamps, [(14, 16)]) == [(3, 8)]  # a touch elsewhere does not explain it
     assert unseen_dwells(d, stamps, [(7, 7)]) == []  # seen, if only in one frame
     assert unseen_dwells(d, stamps, [(9, 11)]) == []  # seen as the hand left
+    assert unseen_dwells(d, stamps, [(0, 2)]) == []  # seen as the hand came
+    assert unseen_dwells(d, stamps, [(0, 1)]) == [(3, 8)]  # a frame apart: another touch
+    assert unseen_dwells([x if x is None else 0.08 for x in d], stamps, [], near=0.08) == []  # at 8 cm: not within
     assert unseen_dwells(d[:5] + [0.2] * 15, stamps, []) == []  # 0.1 s: passing by, not a dwell
     assert unseen_dwells([x if x is None else x + 0.05 for x in d], stamps, []) == []  # 10 cm away
     assert unseen_dwells(d, stamps * 3, []) == [(3, 8)]  # at 3.3 Hz too

@@ -260,12 +260,12 @@ def unseen_touch_warnings(rec: Recording, analysis: SceneAnalysis, poses: list[n
     if len(objects) == 0:
         return []
     tree = cKDTree(objects)
-    dist = [hand_object_distance(transform(P, backproject(f.depth, intr, a.hand)[0]), tree)
-            for f, a, P in zip(rec.frames, analysis, poses)]
+    dist = [hand_object_distance(transform(P, backproject(f.depth, intr, fa.hand)[0]), tree, bound=NEAR)
+            for f, fa, P in zip(rec.frames, analysis, poses)]
     stamps = np.array([f.stamp_ns for f in rec.frames])
     return [f"the hand stayed within {NEAR * 100:.0f} cm of an object in frames {a}-{b} "
             f"({(stamps[b] - stamps[a]) / 1e9:.1f} s) and no touch was seen there: a touch hidden behind the "
-            "hand may be missing from the contacts" for a, b in unseen_dwells(dist, stamps, spans)]
+            "hand may be missing from the contacts" for a, b in unseen_dwells(dist, stamps, spans, near=NEAR)]
 
 
 def _touch_region(a: FrameAnalysis, depth: np.ndarray, config) -> np.ndarray:

@@ -33,7 +33,8 @@ def unseen_dwells(distances: list[float | None], stamps_ns: np.ndarray, spans: l
                   near: float = NEAR, min_dwell_s: float = MIN_DWELL_S) -> list[tuple[int, int]]:
     """[first, last] frames of each run of frames with the hand within `near` of an object for at
     least `min_dwell_s`, that no touch event overlaps or borders (a touch seen late or briefly in a
-    dwell is a touch seen)."""
+    dwell is a touch seen). `distances` must be measured out to `near` at least (hand_object_distance's
+    `bound`): one clipped nearer would count as close. A frame with no hand (None) ends a run."""
     close = [d is not None and d < near for d in distances]
     out, k = [], 0
     while k < len(close):
