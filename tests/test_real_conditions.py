@@ -135,3 +135,11 @@ def test_scan_from_one_viewpoint_takes_the_object_in_the_middle_or_the_picked_on
     assert object_of(scan) == middle
     picked = process_scan(rec, PerceptionConfig(), pick=tuple(pixels[other]))
     assert object_of(picked) == other
+
+
+def test_no_contact_found_says_where_the_hand_dwelt_at_an_object(tmp_path):
+    """The black cloth, seed 0: the touch is not seen, but the hand stayed at the banana. The error says
+    so, so that a user looks for a touch the hand hid instead of for a hand that never came."""
+    rec, gt, demo, error = _demo(tmp_path, "black_cloth", 0, fixed_camera=True, hand_mask=False)
+    assert demo is None and "no hand-object contact found" in error, error
+    assert "it stayed within 8 cm of an object in frames" in error and "\n" not in error, error

@@ -79,7 +79,10 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
     touching = [touching_pixels(f.depth, r, _candidates(a, r, ccfg), ccfg) for f, a, r in zip(rec.frames, analysis, regions)]
     spans = events([len(t) for t in touching], ccfg)
     if not spans:
-        raise InputError(rec.path, "no hand-object contact found (the hand never touches an object on the table)")
+        hidden = "; ".join(f"it stayed within {NEAR * 100:.0f} cm of an object in frames {a}-{b}, a touch hidden "
+                           "behind the hand?" for a, b in _unseen_dwells(rec, analysis, poses, []))
+        raise InputError(rec.path, "no hand-object contact found (the hand never touches an object on the table "
+                                   f"where the camera sees it{'; ' + hidden if hidden else ''})")
     n_fuse = _fusion_frames(analysis, spans[0][0], ccfg.min_pixels * 20)
     if n_fuse < 3:
         raise InputError(rec.path, f"only {n_fuse} frames before the hand touches the object: too few to fuse a template")
@@ -250,10 +253,10 @@ def skin_coloured_warnings(contacts: list[Contact], rec: Recording, analysis: Sc
     return out
 
 
-def unseen_touch_warnings(rec: Recording, analysis: SceneAnalysis, poses: list[np.ndarray],
-                          spans: list[tuple[int, int]]) -> list[str]:
-    """A warning per dwell of the hand at an object with no touch seen in it (unseen_touch.py), judged
-    against the objects where the first frame saw them."""
+def _unseen_dwells(rec: Recording, analysis: SceneAnalysis, poses: list[np.ndarray],
+                   spans: list[tuple[int, int]]) -> list[tuple[int, int]]:
+    """The dwells of the hand at an object with no touch seen in them (unseen_touch.py), judged against
+    the objects where the first frame saw them."""
     from scipy.spatial import cKDTree
     intr = rec.intrinsics
     objects = transform(poses[0], backproject(rec.frames[0].depth, intr, analysis[0].objects)[0])
@@ -262,10 +265,16 @@ def unseen_touch_warnings(rec: Recording, analysis: SceneAnalysis, poses: list[n
     tree = cKDTree(objects)
     dist = [hand_object_distance(transform(P, backproject(f.depth, intr, fa.hand)[0]), tree, bound=NEAR)
             for f, fa, P in zip(rec.frames, analysis, poses)]
-    stamps = np.array([f.stamp_ns for f in rec.frames])
-    return [f"the hand stayed within {NEAR * 100:.0f} cm of an object in frames {a}-{b} "
-            f"({(stamps[b] - stamps[a]) / 1e9:.1f} s) and no touch was seen there: a touch hidden behind the "
-            "hand may be missing from the contacts" for a, b in unseen_dwells(dist, stamps, spans, near=NEAR)]
+    return unseen_dwells(dist, np.array([f.stamp_ns for f in rec.frames]), spans, near=NEAR)
+
+
+def unseen_touch_warnings(rec: Recording, analysis: SceneAnalysis, poses: list[np.ndarray],
+                          spans: list[tuple[int, int]]) -> list[str]:
+    """A warning per dwell of the hand at an object with no touch seen in it."""
+    t = [f.stamp_ns / 1e9 for f in rec.frames]
+    return [f"the hand stayed within {NEAR * 100:.0f} cm of an object in frames {a}-{b} ({t[b] - t[a]:.1f} s) "
+            "and no touch was seen there: a touch hidden behind the hand may be missing from the contacts"
+            for a, b in _unseen_dwells(rec, analysis, poses, spans)]
 
 
 def _touch_region(a: FrameAnalysis, depth: np.ndarray, config) -> np.ndarray:
