@@ -172,3 +172,61 @@ def test_the_geometric_map_is_the_same_at_any_blas_thread_count():
         for size in (30, 50):
             assert np.array_equal(maps[size].C, runs[0][2][size].C)
             assert np.array_equal(maps[size].source_to_target, runs[0][2][size].source_to_target)
+
+
+def test_vote_spread_is_the_farthest_vote_from_the_medoid_over_the_size():
+    from demo2robot.matching.local_quality import vote_spread
+    v, _ = _bar()
+    size = np.linalg.norm(np.ptp(v, axis=0))
+    a, b = int(np.argmin(v[:, 0])), int(np.argmax(v[:, 0]))
+    assert vote_spread(v, np.array([a, a, a])) == 0.0
+    assert vote_spread(v, np.array([a, a, b])) == pytest.approx(np.linalg.norm(v[a] - v[b]) / size)
+
+
+def test_an_unstable_primary_yields_the_keypoint_to_a_stable_alternative():
+    from demo2robot.matching.local_quality import choose_map
+    distortion, agreement = {"auto": 0.1, "geometric": 0.3}, {"auto": 1.0, "geometric": 0.3}
+    assert choose_map(distortion, 0.9, agreement, 0.25) == "auto"
+    # the primary cannot settle on a place: its distortion no longer counts against the alternative
+    assert choose_map(distortion, 0.9, agreement, 0.25, {"auto"}) == "geometric"
+    # ... unless the alternative is another global solution (a flipped map), or unstable too
+    assert choose_map(distortion, 0.9, {"auto": 1.0, "geometric": 0.1}, 0.25, {"auto"}) == "auto"
+    assert choose_map(distortion, 0.9, agreement, 0.25, {"auto", "geometric"}) == "auto"
+    assert choose_map({"auto": 0.3, "geometric": 0.1}, 0.9, agreement, 0.25, {"auto", "geometric"}) == "geometric"
+    # an unstable alternative never takes a keypoint from a stable primary, however undistorted
+    assert choose_map({"auto": 0.3, "geometric": 0.1}, 0.9, agreement, 0.25, {"geometric"}) == "auto"
+    assert choose_map(distortion, 0.0, agreement, 0.25, {"auto"}) == "auto"  # 0: never switch
+
+
+def test_transfer_contact_takes_the_stable_map_where_the_primary_votes_apart():
+    """The shoe's heel: three of the primary's ZoomOut sizes put the keypoint on the heel, two on the
+    far end. The medoid stays on the heel, but a map that cannot settle on a place gives the keypoint
+    to the alternative, whose sizes agree."""
+    from types import SimpleNamespace
+
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.matching.contact_transfer import CandidateMap, transfer_contact
+    from demo2robot.recipes.schema import MatchOptions
+    v, f = _bar()
+    mesh = Mesh(v, f)
+    n, identity = len(v), np.arange(len(v))
+    k = int(np.argmin(np.linalg.norm(v - [1.2, 0.0, 0.5], axis=1)))
+    k2 = int(np.argmin(np.linalg.norm(v - [1.0, 0.0, 0.5], axis=1)))
+    far = int(np.argmin(v[:, 0]))
+    prepared = SimpleNamespace(mesh=mesh, from_input=identity)
+
+    def result(to_source, to_target):
+        return SimpleNamespace(source=prepared, target=prepared, remeshed_source_to_target=identity,
+                               target_to_source=to_source, source_to_target=to_target)
+    good, wrong = result(identity, identity), result(np.full(n, far), np.full(n, far))
+    beside = result(np.full(n, far), np.full(n, k2))  # nothing pulls back near k: k goes to k2
+    maps = {"auto": CandidateMap(good, [good, wrong, good, wrong, good]),
+            "geometric": CandidateMap(beside, [beside] * 5)}
+    contact = SimpleNamespace(position=v[k], vertex=k)
+    options = MatchOptions(transfer_radius=0.2)
+    choice = transfer_contact(maps, mesh, mesh, contact, options)
+    assert (choice.features, choice.vertex) == ("geometric", k2)
+    assert choice.spread["auto"] > options.max_vote_spread and choice.spread["geometric"] == 0.0
+    steady = transfer_contact(maps, mesh, mesh, contact, options.model_copy(update={"max_vote_spread": 1e9}))
+    assert steady.features == "auto"  # equal distortion: the primary keeps it, on the heel
+    assert np.linalg.norm(v[steady.vertex] - v[k]) < 0.2

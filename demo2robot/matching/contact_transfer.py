@@ -2,10 +2,12 @@
 
 Each pair is matched with the recipe's features and with its alternatives on one remesh and basis
 (`candidate_maps`). Per keypoint, the primary map is kept unless an alternative that is the same
-global solution is less distorted around the keypoint (local_quality.choose_map). The chosen feature
-set moves the keypoint as the medoid of its patch transfers at several ZoomOut sizes: one size's map
-flips a keypoint between neighbouring parts under 1e-12 m changes of the input (a flower's stem
-contact onto its leaf), the vote over sizes does not.
+global solution is less distorted around the keypoint, or the primary cannot settle on a place for it
+(local_quality.choose_map). The chosen feature set moves the keypoint as the medoid of its patch
+transfers at several ZoomOut sizes: one size's map flips a keypoint between neighbouring parts under
+1e-12 m changes of the input (a flower's stem contact onto its leaf), the vote over sizes does not.
+Where the sizes' transfers lie far apart, the map is unstable at the keypoint (a shoe's heel voted
+onto its heel and its collar, 7-10 cm apart).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from demo2robot.features.config import FeatureConfig
 from demo2robot.features.extract import auto_for_appearance
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.matching.fmap import FmapConfig
-from demo2robot.matching.local_quality import choose_map, local_distortion, map_agreement, medoid, patch_transfer
+from demo2robot.matching.local_quality import choose_map, local_distortion, map_agreement, medoid, patch_transfer, vote_spread
 from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs_at_sizes, prepare_input, with_features
 from demo2robot.matching.partial import PartialConfig
 
@@ -35,6 +37,7 @@ class KeypointTransfer:
     features: str  # the feature set whose maps moved it
     distortion: dict[str, float]  # local distortion of each candidate map at the keypoint
     agreement: dict[str, float]  # each candidate's agreement with the primary map (map_agreement)
+    spread: dict[str, float]  # each candidate's vote spread at the keypoint (local_quality.vote_spread)
 
 
 def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Mesh, options) -> dict[str, CandidateMap]:
@@ -60,8 +63,9 @@ def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Me
 
 def transfer_contact(maps: dict[str, CandidateMap], template: Mesh, target: Mesh, contact, options) -> KeypointTransfer:
     """The contact (perception.demo.Contact) through the first (primary) feature set, or an alternative
-    that agrees with it on most of the shape and is less distorted around the contact (`choose_map`)."""
-    distortion, agreement = {}, {}
+    that agrees with it on most of the shape and is less distorted around the contact, or stable where
+    the primary is not (`choose_map`)."""
+    distortion, agreement, spread, votes = {}, {}, {}, {}
     primary = next(iter(maps.values())).result
     for kind, candidate in maps.items():
         r = candidate.result
@@ -70,16 +74,25 @@ def transfer_contact(maps: dict[str, CandidateMap], template: Mesh, target: Mesh
                                             int(r.source.from_input[contact.vertex]))
         agreement[kind] = map_agreement(r.target.mesh.vertices, primary.remeshed_source_to_target,
                                         r.remeshed_source_to_target)
-    kind = choose_map(distortion, options.switch_ratio, agreement, options.min_agreement)
-    return KeypointTransfer(consensus_transfer(maps[kind], template, target, contact, options.transfer_radius),
-                            kind, distortion, agreement)
+        votes[kind] = transfer_votes(candidate, template, target, contact, options.transfer_radius)
+        spread[kind] = vote_spread(target.vertices, votes[kind])
+    unstable = {kind for kind, s in spread.items() if s > options.max_vote_spread}
+    kind = choose_map(distortion, options.switch_ratio, agreement, options.min_agreement, unstable)
+    chosen = votes[kind]
+    return KeypointTransfer(int(chosen[medoid(target.vertices[chosen])]), kind, distortion, agreement, spread)
+
+
+def transfer_votes(candidate: CandidateMap, template: Mesh, target: Mesh, contact, radius: float) -> np.ndarray:
+    """Target vertices: the patch transfer of every map in the ensemble (the main map's alone when
+    there is none)."""
+    return np.array([patch_transfer(template.vertices, target.vertices, r.target_to_source, r.source_to_target,
+                                    contact.position, contact.vertex, radius)
+                     for r in candidate.ensemble or [candidate.result]])
 
 
 def consensus_transfer(candidate: CandidateMap, template: Mesh, target: Mesh, contact, radius: float) -> int:
-    """Target vertex: the medoid of the patch transfers of every map in the ensemble (the main map's
-    alone when there is none)."""
-    votes = [patch_transfer(template.vertices, target.vertices, r.target_to_source, r.source_to_target,
-                            contact.position, contact.vertex, radius) for r in candidate.ensemble or [candidate.result]]
+    """Target vertex: the medoid of the ensemble's patch transfers (`transfer_votes`)."""
+    votes = transfer_votes(candidate, template, target, contact, radius)
     return int(votes[medoid(target.vertices[votes])])
 
 

@@ -64,14 +64,35 @@ def orientation_kept(source_vertices: np.ndarray, source_faces: np.ndarray, targ
 
 
 def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreement: dict[str, float] | None = None,
-               min_agreement: float = 0.0) -> str:
+               min_agreement: float = 0.0, unstable: frozenset[str] | set[str] = frozenset()) -> str:
     """The first (primary) key of `distortion`, unless another one, agreeing with the primary on at least
     `min_agreement` of the shape, has a value below switch_ratio times the primary's (the lowest such).
-    switch_ratio 1: the least distorted map outright; 0: never switch."""
+    switch_ratio 1: the least distorted map outright; 0: never switch.
+
+    `unstable`: maps whose keypoint moves between ZoomOut sizes (`vote_spread`). One never takes the
+    keypoint from a stable primary; an unstable primary gives it to the least distorted stable
+    alternative that agrees with it, whatever their distortions (a map that cannot settle on a place
+    for the keypoint says little by its distortion there)."""
     primary = next(iter(distortion))
+    if switch_ratio <= 0:
+        return primary
     allowed = [k for k in distortion if k == primary or agreement is None or agreement[k] >= min_agreement]
+    stable = [k for k in allowed if k not in unstable]
+    if primary in unstable:
+        if stable:
+            return min(stable, key=distortion.get)
+    else:
+        allowed = stable
     best = min(allowed, key=distortion.get)
     return best if distortion[best] < switch_ratio * distortion[primary] else primary
+
+
+def vote_spread(target_vertices: np.ndarray, votes: np.ndarray) -> float:
+    """How far the votes (target vertices) lie from their medoid at most, over the target's size
+    (its bounding-box diagonal): 0 when every vote is the same vertex."""
+    points = target_vertices[np.asarray(votes)]
+    size = float(np.linalg.norm(np.ptp(target_vertices, axis=0)))
+    return float(np.linalg.norm(points - points[medoid(points)], axis=1).max()) / max(size, 1e-12)
 
 
 def _both_ways(vertices: np.ndarray, faces: np.ndarray, a: int, b: np.ndarray) -> np.ndarray:

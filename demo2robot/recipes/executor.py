@@ -317,7 +317,8 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         # the primary map's agreement with itself is 1 by definition: only the alternatives' are news
         others = {k: v for k, v in choice.agreement.items() if k != recipe.match.features}
         log.info("step %s: keypoint moved with the %s map (local distortion %s%s)", step.name, choice.features,
-                 ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items()),
+                 ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items())
+                 + "; vote spread " + ", ".join(f"{k} {v:.3f}" for k, v in choice.spread.items()),
                  f"; agreement with the {recipe.match.features} map: " + ", ".join(f"{k} {v:.2f}" for k, v in others.items())
                  if others else "")
         keypoint = target.vertices[choice.vertex]

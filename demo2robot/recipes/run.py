@@ -261,7 +261,8 @@ def summary(plan: Plan, reports: dict[str, ArmReport], log_path: Path | None) ->
                        "position": [round(float(x), 5) for x in sp.keypoint],
                        "features": sp.transfer.features if sp.transfer else None,
                        "local_distortion": {k: round(v, 4) for k, v in sp.transfer.distortion.items()} if sp.transfer else None,
-                       "agreement": {k: round(v, 3) for k, v in sp.transfer.agreement.items()} if sp.transfer else None}
+                       "agreement": {k: round(v, 3) for k, v in sp.transfer.agreement.items()} if sp.transfer else None,
+                       "vote_spread": {k: round(v, 3) for k, v in sp.transfer.spread.items()} if sp.transfer else None}
                       for sp in plan.steps],
         "grasps": [{"step": sp.step.name, "arm": sp.arm, "action": sp.step.action,
                     "tcp_pose": np.round(sp.tcp_goal, 5).tolist(),

@@ -98,6 +98,13 @@ class MatchOptions(BaseModel):
     # shoe's mirrored map agrees on 5 %, the other pairs' HKS/WKS maps on 26-100 % (benchmarks/RESULTS.md)
     min_agreement: float = Field(0.25, ge=0, le=1, description="fraction of the template an alternative's images "
                                  "must share with the primary map's (within 20 % of the target's size)")
+    # a map whose ZoomOut sizes send the keypoint to places far apart cannot settle on one: on the
+    # validation task scenes (benchmarks/bench_keypoint_gate.py --seed 100 --trials 10 --max-spread) the
+    # learned map's shoe heel spread 0.23-0.31 of the shoe's size, on its collar in 2 of 3 trials, where
+    # HKS/WKS stayed on the heel; 91 -> 93 / 100 keypoints at any value from 0.075 to 0.2
+    max_vote_spread: float = Field(0.1, gt=0, description="a map is unstable at a keypoint when its ZoomOut "
+                                   "sizes' transfers lie farther than this fraction of the target's size from "
+                                   "their medoid; an unstable primary map yields the keypoint to a stable alternative")
     # a single ZoomOut size's map flips some keypoints between neighbouring parts under 1e-12 m input
     # changes; the medoid of the transfers at several sizes does not (benchmarks/bench_keypoints.py)
     zoomout_sizes: list[Annotated[int, Field(ge=2, le=100)]] = Field(
