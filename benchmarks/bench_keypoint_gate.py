@@ -14,7 +14,7 @@ and perception, one row per search; `--orientation 0,1e-5` likewise with each we
 orientation-preserving term (match.orientation, issue 15 item 6), and `--fmap-norm auto,column` with
 each feature scale (match.fmap_norm, issue 15 item 2). `--radius 0.005,0.01` moves each keypoint
 with each patch radius (match.transfer_radius) on the same maps, `--max-spread 0.1,1e9` with each
-bound on the ZoomOut votes' spread (match.max_vote_spread; 1e9: off, the gate before it).
+bound on the ZoomOut votes' spread (match.max_vote_spread; 1 or more: off, the gate before it).
 
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only "R,A;1,0.25"  # score
@@ -120,7 +120,8 @@ def main() -> None:
     ap.add_argument("--radius", default=None, help="transfer radii (m) to move each keypoint with, comma list "
                     "(match.transfer_radius; default: the recipe's)")
     ap.add_argument("--max-spread", default=None, help="bounds on the ZoomOut votes' spread, comma list "
-                    "(match.max_vote_spread, a fraction of the target's size; 1e9: off; default: the recipe's)")
+                    "(match.max_vote_spread, a fraction of the target's bounding-box diagonal; 1 or more: off; "
+                    "default: the recipe's)")
     ap.add_argument("--remesh", default="paper", help="remeshing searches to match with, comma list (paper: the "
                     "recipes' default; fast)")
     ap.add_argument("--orientation", default="0", help="orientation-term weights to match with, comma list")

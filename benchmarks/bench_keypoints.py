@@ -58,6 +58,7 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
         single = {kind: consensus_transfer(replace(m, ensemble=[]), template, target, c, radius)
                   for kind, m in maps[key].items()}
         v = target.vertices
+        unstable = {kind for kind, spread in choice.spread.items() if spread > recipe.match.max_vote_spread}
         out.append({"step": step.name, "contact": step.contact, "features": choice.features,
                     "position": v[choice.vertex].tolist(),
                     "peers": {
@@ -67,7 +68,8 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
                         # the chosen feature set's patch transfer at one ZoomOut size (no vote)
                         "chosen map, one ZoomOut size": v[single[choice.features]].tolist()},
                     # the vote with the feature set other choice rules would have taken
-                    "by_rule": {rule: v[voted[choose_map(choice.distortion, rule[0], choice.agreement, rule[1])]].tolist()
+                    "by_rule": {rule: v[voted[choose_map(choice.distortion, rule[0], choice.agreement, rule[1],
+                                                                unstable)]].tolist()
                                 for rule in RULES}})
     return out
 

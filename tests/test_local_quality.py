@@ -196,6 +196,8 @@ def test_an_unstable_primary_yields_the_keypoint_to_a_stable_alternative():
     # an unstable alternative never takes a keypoint from a stable primary, however undistorted
     assert choose_map({"auto": 0.3, "geometric": 0.1}, 0.9, agreement, 0.25, {"geometric"}) == "auto"
     assert choose_map(distortion, 0.0, agreement, 0.25, {"auto"}) == "auto"  # 0: never switch
+    # a failed distortion (NaN) is no stable alternative to hand the keypoint to
+    assert choose_map({"auto": 0.1, "hks": np.nan, "wks": 0.5}, 0.9, None, 0.0, {"auto"}) == "wks"
 
 
 def test_transfer_contact_takes_the_stable_map_where_the_primary_votes_apart():

@@ -72,12 +72,13 @@ def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreemen
     `unstable`: maps whose keypoint moves between ZoomOut sizes (`vote_spread`). One never takes the
     keypoint from a stable primary; an unstable primary gives it to the least distorted stable
     alternative that agrees with it, whatever their distortions (a map that cannot settle on a place
-    for the keypoint says little by its distortion there)."""
+    for the keypoint says little by its distortion there). With no such alternative the rule above
+    applies to every agreeing map, unstable ones included. A non-finite distortion never wins."""
     primary = next(iter(distortion))
     if switch_ratio <= 0:
         return primary
     allowed = [k for k in distortion if k == primary or agreement is None or agreement[k] >= min_agreement]
-    stable = [k for k in allowed if k not in unstable]
+    stable = [k for k in allowed if k not in unstable and np.isfinite(distortion[k])]
     if primary in unstable:
         if stable:
             return min(stable, key=distortion.get)
@@ -88,8 +89,8 @@ def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreemen
 
 
 def vote_spread(target_vertices: np.ndarray, votes: np.ndarray) -> float:
-    """How far the votes (target vertices) lie from their medoid at most, over the target's size
-    (its bounding-box diagonal): 0 when every vote is the same vertex."""
+    """How far the votes (target vertices) lie from their medoid at most, over the target's
+    bounding-box diagonal (so at most 1): 0 when every vote is the same vertex."""
     points = target_vertices[np.asarray(votes)]
     size = float(np.linalg.norm(np.ptp(target_vertices, axis=0)))
     return float(np.linalg.norm(points - points[medoid(points)], axis=1).max()) / max(size, 1e-12)

@@ -92,7 +92,8 @@ class MatchOptions(BaseModel):
     # 0.9: a margin, so that a near tie (0.0324 vs 0.0323) keeps the primary map; chosen on validation
     # scenes (benchmarks/bench_keypoint_gate.py --seed 100: 26 / 30 keypoints vs 25 / 30 at 1.0)
     switch_ratio: float = Field(0.9, ge=0, description="an alternative map takes a keypoint when its local "
-                                "distortion is below this times the primary map's (1: the least distorted; 0: never)")
+                                "distortion is below this times the primary map's, or when the primary is "
+                                "unstable there (max_vote_spread) (1: the least distorted; 0: never switch)")
     # and only if it is the same global solution: HKS/WKS cannot break a shape's symmetries, and a
     # flipped map (a shoe's heel sent to its toe) is as undistorted as the right one. Measured: the
     # shoe's mirrored map agrees on 5 %, the other pairs' HKS/WKS maps on 26-100 % (benchmarks/RESULTS.md)
@@ -100,16 +101,20 @@ class MatchOptions(BaseModel):
                                  "must share with the primary map's (within 20 % of the target's size)")
     # a map whose ZoomOut sizes send the keypoint to places far apart cannot settle on one: on the
     # validation task scenes (benchmarks/bench_keypoint_gate.py --seed 100 --trials 10 --max-spread) the
-    # learned map's shoe heel spread 0.23-0.31 of the shoe's size, on its collar in 2 of 3 trials, where
-    # HKS/WKS stayed on the heel; 91 -> 93 / 100 keypoints at any value from 0.075 to 0.2
+    # learned map's shoe heel spread 0.23-0.31 of the shoe's diagonal, on its collar in 2 of 3 trials,
+    # where HKS/WKS stayed on the heel; 91 -> 93 / 100 keypoints at any value from 0.075 to 0.2 (the
+    # test scenes: 87 / 100 either way). Spreads are at most 1, so 1 or more turns the rule off, and so
+    # does zoomout_sizes: [] (a single vote)
     max_vote_spread: float = Field(0.1, gt=0, description="a map is unstable at a keypoint when its ZoomOut "
-                                   "sizes' transfers lie farther than this fraction of the target's size from "
-                                   "their medoid; an unstable primary map yields the keypoint to a stable alternative")
+                                   "sizes' transfers lie farther than this fraction of the target's bounding-box "
+                                   "diagonal from their medoid; an unstable primary map yields the keypoint to a "
+                                   "stable alternative (1 or more: off)")
     # a single ZoomOut size's map flips some keypoints between neighbouring parts under 1e-12 m input
     # changes; the medoid of the transfers at several sizes does not (benchmarks/bench_keypoints.py)
     zoomout_sizes: list[Annotated[int, Field(ge=2, le=100)]] = Field(
         default_factory=lambda: [30, 40, 50, 65, 80],
-        description="ZoomOut sizes whose keypoint transfers vote (their medoid); [] = the single map")
+        description="ZoomOut sizes whose keypoint transfers vote (their medoid); [] = the single map (and "
+                    "no max_vote_spread check)")
 
     @field_validator("features", "alternatives")
     @classmethod
