@@ -142,11 +142,16 @@ def contact_point(touch_points: np.ndarray, tip: np.ndarray | None, radius: floa
 
 def events(counts: list[int], config: ContactConfig) -> list[tuple[int, int]]:
     """[start, end] frame ranges (inclusive) where contact lasts, allowing short gaps."""
+    return runs([n >= config.min_pixels for n in counts], config.max_gap)
+
+
+def runs(flags: list[bool], max_gap: int = 0) -> list[tuple[int, int]]:
+    """[first, last] indices (inclusive) of the runs of True, bridging gaps of up to `max_gap` Falses."""
     out: list[list[int]] = []
-    for i, n in enumerate(counts):
-        if n < config.min_pixels:
+    for i, on in enumerate(flags):
+        if not on:
             continue
-        if out and i - out[-1][1] <= config.max_gap + 1:
+        if out and i - out[-1][1] <= max_gap + 1:
             out[-1][1] = i
         else:
             out.append([i, i])

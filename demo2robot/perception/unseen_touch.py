@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from demo2robot.perception.contacts import runs
+
 # chosen on the validation demos (seeds 1-3 and 10-17 and the bundled ones, 32 recordings with 3 touches
 # missed): the hand's nearest 5 % within 8 cm of the first frame's objects for 0.3 s (4 frames at
 # 10 Hz) caught 2 of the 3 with no warning on any seen touch; 7-8.5 cm gave the same 0 false warnings
@@ -35,18 +37,10 @@ def unseen_dwells(distances: list[float | None], stamps_ns: np.ndarray, spans: l
     least `min_dwell_s`, that no touch event overlaps or borders (a touch seen late or briefly in a
     dwell is a touch seen). `distances` must be measured out to `near` at least (hand_object_distance's
     `bound`): one clipped nearer would count as close. A frame with no hand (None) ends a run."""
-    close = [d is not None and d < near for d in distances]
-    out, k = [], 0
-    while k < len(close):
-        if not close[k]:
-            k += 1
-            continue
-        j = k
-        while j + 1 < len(close) and close[j + 1]:
-            j += 1
+    out = []
+    for k, j in runs([d is not None and d < near for d in distances]):
         long_enough = (stamps_ns[j] - stamps_ns[k]) / 1e9 >= min_dwell_s - 1e-3
         touched = any(b >= k - 1 and a <= j + 1 for a, b in spans)
         if long_enough and not touched:
             out.append((k, j))
-        k = j + 1
     return out
