@@ -14,7 +14,9 @@ and perception, one row per search; `--orientation 0,1e-5` likewise with each we
 orientation-preserving term (match.orientation, issue 15 item 6), and `--fmap-norm auto,column` with
 each feature scale (match.fmap_norm, issue 15 item 2). `--radius 0.005,0.01` moves each keypoint
 with each patch radius (match.transfer_radius) on the same maps, `--max-spread 0.1,1e9` with each
-bound on the ZoomOut votes' spread (match.max_vote_spread; 1 or more: off, the gate before it).
+bound on the ZoomOut votes' spread (match.max_vote_spread; 1 or more: off, the gate before it), and
+`--descriptor-rank 0.1,0 --descriptor-ratio 0.75` with each bound on the HKS + WKS rank of a map the
+agreement gate shuts out (match.max_descriptor_rank, descriptor_ratio; 0: off, the gate before it).
 
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only "R,A;1,0.25"  # score
@@ -73,23 +75,26 @@ def _step_hits(recipe, task: str, trial: int, demo, scan, target: Path, gates) -
         contact, template, _, mesh, candidates = matched_step(recipe, demo, scan, step, maps, prepared)
         row = {"task": task, "trial": trial, "step": step.name, "remesh": recipe.match.remesh,
                "orientation": recipe.match.orientation, "fmap_norm": recipe.match.fmap_norm, "hits": {}}
-        for ratio, agreement, radius, spread in gates:
-            update = {"switch_ratio": ratio, "min_agreement": agreement}
-            if radius is not None:
-                update["transfer_radius"] = radius
-            if spread is not None:
-                update["max_vote_spread"] = spread
+        for gate in gates:
+            update = {field: value for field, value in zip(GATE_FIELDS, gate) if value is not None}
             choice = transfer_contact(candidates, template, mesh, contact, recipe.match.model_copy(update=update))
             k = check_keypoints(task, target, [{"step": step.name, "contact": step.contact,
                                                 "position": mesh.vertices[choice.vertex].tolist()}])[0]
-            row["hits"][gate_key(ratio, agreement, radius, spread)] = bool(k.hit)
+            row["hits"][gate_key(*gate)] = bool(k.hit)
         rows.append(row)
     return rows
 
 
-def gate_key(ratio: float, agreement: float, radius: float | None, spread: float | None = None) -> str:
+# a gate: one value per field, None for the recipe's own
+GATE_FIELDS = ("switch_ratio", "min_agreement", "transfer_radius", "max_vote_spread", "max_descriptor_rank",
+               "descriptor_ratio")
+
+
+def gate_key(ratio: float, agreement: float, radius: float | None, spread: float | None = None,
+             rank: float | None = None, rank_ratio: float | None = None) -> str:
     return (f"{ratio:g},{agreement:g}" + ("" if radius is None else f",{radius:g}")
-            + ("" if spread is None else f" spread {spread:g}"))
+            + ("" if spread is None else f" spread {spread:g}")
+            + ("" if rank is None else f" rank {rank:g}") + ("" if rank_ratio is None else f" x{rank_ratio:g}"))
 
 
 def report(rows: list[dict], title: str, seconds: float) -> None:
@@ -97,12 +102,13 @@ def report(rows: list[dict], title: str, seconds: float) -> None:
     scores = {g: sum(r["hits"][g] for r in rows) for g in rows[0]["hits"]}
     print(f"{title}: {n} keypoints, {seconds:.0f} s")
     for g, hits in sorted(scores.items(), key=lambda kv: -kv[1]):
-        print(f"switch_ratio,min_agreement[,transfer_radius][ spread max_vote_spread] {g:20s} {hits:3d}/{n} = "
+        print(f"switch_ratio,min_agreement[,transfer_radius][ spread max_vote_spread][ rank max_descriptor_rank]"
+              f"[ xdescriptor_ratio] {g:20s} {hits:3d}/{n} = "
               f"{100 * hits / n:.1f} %")
     by_task = {}
     shipped = MatchOptions()
-    ties = {gate_key(shipped.switch_ratio, shipped.min_agreement, r, s) for r in (None, shipped.transfer_radius)
-            for s in (None, shipped.max_vote_spread)}
+    ties = {gate_key(shipped.switch_ratio, shipped.min_agreement, *rest) for rest in itertools.product(
+        *((None, getattr(shipped, field)) for field in GATE_FIELDS[2:]))}
     best = max(scores, key=lambda g: (scores[g], g in ties))  # ties: the shipped setting
     for r in rows:
         t = by_task.setdefault(r["task"], [0, 0])
@@ -122,6 +128,11 @@ def main() -> None:
     ap.add_argument("--max-spread", default=None, help="bounds on the ZoomOut votes' spread, comma list "
                     "(match.max_vote_spread, a fraction of the target's bounding-box diagonal; 1 or more: off; "
                     "default: the recipe's)")
+    ap.add_argument("--descriptor-rank", default=None, help="bounds on the descriptor rank of an alternative "
+                    "the agreement gate shuts out, comma list (match.max_descriptor_rank; 0: off; "
+                    "default: the recipe's)")
+    ap.add_argument("--descriptor-ratio", default=None, help="its rank against the primary's, comma list "
+                    "(match.descriptor_ratio; default: the recipe's)")
     ap.add_argument("--remesh", default="paper", help="remeshing searches to match with, comma list (paper: the "
                     "recipes' default; fast)")
     ap.add_argument("--orientation", default="0", help="orientation-term weights to match with, comma list")
@@ -139,8 +150,10 @@ def main() -> None:
                  "radii go in --radius")
     radii = [float(r) for r in args.radius.split(",")] if args.radius else [None]
     spreads = [float(s) for s in args.max_spread.split(",")] if args.max_spread else [None]
-    gates = [(ratio, agreement, radius, spread)
-             for (ratio, agreement), radius, spread in itertools.product(pairs, radii, spreads)]
+    ranks = [float(r) for r in args.descriptor_rank.split(",")] if args.descriptor_rank else [None]
+    rank_ratios = [float(r) for r in args.descriptor_ratio.split(",")] if args.descriptor_ratio else [None]
+    gates = [(ratio, agreement, *rest)
+             for (ratio, agreement), *rest in itertools.product(pairs, radii, spreads, ranks, rank_ratios)]
     tasks = args.tasks.split(",")
     rows, t0 = [], time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="demo2robot-gate-") as tmp, Progress(transient=True) as bar:

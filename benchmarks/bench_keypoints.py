@@ -69,7 +69,9 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
                         "chosen map, one ZoomOut size": v[single[choice.features]].tolist()},
                     # the vote with the feature set other choice rules would have taken
                     "by_rule": {rule: v[voted[choose_map(choice.distortion, rule[0], choice.agreement, rule[1],
-                                                                unstable)]].tolist()
+                                                                unstable, choice.descriptor_rank,
+                                                                recipe.match.max_descriptor_rank,
+                                                                recipe.match.descriptor_ratio)]].tolist()
                                 for rule in RULES}})
     return out
 

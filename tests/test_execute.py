@@ -41,6 +41,9 @@ def semantic_hits(task: str, summary: dict) -> list[bool]:
     recipe = load_recipe(ROOT / "recipes" / f"{task}.yaml")
     for kp in summary["keypoints"]:
         assert recipe.steps[[s.name for s in recipe.steps].index(kp["step"])].contact == kp["contact"]
+        # every candidate map's measures at the keypoint, the descriptor rank among them
+        assert set(kp["descriptor_rank"]) == set(kp["local_distortion"]) == set(kp["vote_spread"])
+        assert all(0.0 <= r <= 1.0 for r in kp["descriptor_rank"].values())
     return [c.hit for c in checks]
 
 

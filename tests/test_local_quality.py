@@ -232,3 +232,90 @@ def test_transfer_contact_takes_the_stable_map_where_the_primary_votes_apart():
     steady = transfer_contact(maps, mesh, mesh, contact, options.model_copy(update={"max_vote_spread": 1e9}))
     assert steady.features == "auto"  # equal distortion: the primary keeps it, on the heel
     assert np.linalg.norm(v[steady.vertex] - v[k]) < 0.2
+
+
+def test_descriptor_rank_is_the_share_of_area_that_looks_more_like_the_keypoint():
+    from demo2robot.matching.local_quality import descriptor_rank
+    source = np.array([[3.0], [7.0]])
+    target = np.arange(10.0)[:, None]  # descriptor values 0..9, one per target vertex
+    area = np.ones(10)
+    assert descriptor_rank(source, target, area, 0, 3) == 0.0  # the image is the best look-alike
+    assert descriptor_rank(source, target, area, 0, 5) == pytest.approx(0.3)  # 2, 3 and 4 look more like it
+    area[3] = 2.0  # by area, not by vertex count
+    assert descriptor_rank(source, target, area, 0, 5) == pytest.approx(4 / 11)
+    assert descriptor_rank(source, target, area, 1, 5) == pytest.approx(3 / 11)  # 6, 7 and 8, not the heavy 3
+    assert np.isnan(descriptor_rank(source, np.vstack([target[:9], [[np.nan]]]), area, 0, 9))  # no perfect score
+
+
+def test_a_map_the_agreement_gate_shuts_out_takes_the_keypoint_by_its_descriptor_rank():
+    from demo2robot.matching.local_quality import choose_map
+    distortion, apart = {"auto": 0.1, "geometric": 0.3}, {"auto": 1.0, "geometric": 0.05}
+    rank = {"auto": 0.5, "geometric": 0.01}
+    assert choose_map(distortion, 0.9, apart, 0.25) == "auto"  # the gate alone keeps the primary
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), rank, 0.1, 0.75) == "geometric"
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), rank, 0.0, 0.75) == "auto"  # max_rank 0: off
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"auto": 0.5, "geometric": 0.2}, 0.1, 0.75) == "auto"
+    # a near tie keeps the primary: the alternative must look clearly more like the keypoint
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"auto": 0.012, "geometric": 0.01}, 0.1, 0.75) == "auto"
+    assert choose_map(distortion, 0.9, apart, 0.25, {"geometric"}, rank, 0.1, 0.75) == "auto"  # unstable: no
+    assert choose_map(distortion, 0.0, apart, 0.25, set(), rank, 0.1, 0.75) == "auto"  # 0: never switch
+    # an alternative that agrees is judged by its distortion, as before, not by its rank
+    assert choose_map(distortion, 0.9, {"auto": 1.0, "geometric": 0.5}, 0.25, set(), rank, 0.1, 0.75) == "auto"
+    # the bounds, in values exact in binary: at most max_rank, strictly below the ratio times the primary's
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"auto": 0.5, "geometric": 0.125}, 0.125, 0.75) == "geometric"
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"auto": 0.5, "geometric": 0.125}, 0.0625, 1) == "auto"
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"auto": 0.25, "geometric": 0.125}, 0.5, 0.5) == "auto"
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"auto": 0.25, "geometric": 0.0625}, 0.5, 0.5) == "geometric"
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"auto": 0.0, "geometric": 0.0}, 0.1, 1) == "auto"  # a tie at 0
+    # a failed distortion, a NaN rank, or a map without a rank: no switch by rank
+    assert choose_map({"auto": 0.1, "geometric": np.nan}, 0.9, apart, 0.25, set(), rank, 0.1, 0.75) == "auto"
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"auto": 0.5, "geometric": np.nan}, 0.1, 0.75) == "auto"
+    assert choose_map(distortion, 0.9, apart, 0.25, set(), {"geometric": 0.01}, 0.1, 0.75) == "auto"
+    # of two shut-out maps, the better ranked
+    three, gate = {"auto": 0.1, "hks": 0.3, "wks": 0.3}, {"auto": 1.0, "hks": 0.0, "wks": 0.0}
+    assert choose_map(three, 0.9, gate, 0.25, set(), {"auto": 0.5, "hks": 0.05, "wks": 0.01}, 0.1, 0.75) == "wks"
+    assert choose_map(three, 0.9, gate, 0.25, set(), {"auto": 0.5, "hks": 0.01, "wks": 0.05}, 0.1, 0.75) == "hks"
+
+
+def test_transfer_contact_lets_a_different_global_solution_win_on_its_descriptors():
+    """The ornament's loop: the primary map sends the whole shape to one place far from the keypoint (a
+    different global solution from the alternative's identity, so the agreement gate shuts the
+    alternative out); the descriptor at the alternative's image is the keypoint's own."""
+    from types import SimpleNamespace
+
+    from demo2robot.geometry.mesh import Mesh
+    from demo2robot.matching.contact_transfer import CandidateMap, PairDescriptors, transfer_contact
+    from demo2robot.recipes.schema import MatchOptions
+    v, f = _bar()
+    mesh = Mesh(v, f)
+    n, identity = len(v), np.arange(len(v))
+    k = int(np.argmin(np.linalg.norm(v - [1.2, 0.0, 0.5], axis=1)))
+    k2 = int(np.argmin(np.linalg.norm(v - (v[k] + [0.0, 0.125, 0.0]), axis=1)))  # a stray vote beside k
+    far = int(np.argmin(v[:, 0]))
+    # the target's "remesh" is the input in another vertex order: input vertex i is remeshed vertex order[i]
+    order = np.random.default_rng(0).permutation(n)
+    source_side = SimpleNamespace(mesh=mesh, from_input=identity)
+    target_side = SimpleNamespace(mesh=Mesh(v[np.argsort(order)], order[f]), from_input=order)
+
+    def result(to, to_source=None):
+        return SimpleNamespace(source=source_side, target=target_side, remeshed_source_to_target=order[to],
+                               target_to_source=to if to_source is None else to_source, source_to_target=to)
+    # descriptors that tell the bar's ends apart, each side's on its own remeshed vertex order
+    descriptors = PairDescriptors(v[:, :1], v[np.argsort(order), :1], np.ones(n))
+    only_k2 = np.full(n, far)
+    only_k2[k2] = k  # one ZoomOut size pulls only k2 back onto the keypoint: its vote is k2, within the bound
+    good, elsewhere, stray = result(identity), result(np.full(n, far)), result(identity, only_k2)
+    maps = {"auto": CandidateMap(elsewhere, [elsewhere] * 5, descriptors),
+            "geometric": CandidateMap(good, [stray, good, good, good, good], descriptors)}
+    contact = SimpleNamespace(position=v[k], vertex=k)
+    options = MatchOptions(transfer_radius=0.2)
+    choice = transfer_contact(maps, mesh, mesh, contact, options)
+    assert choice.agreement["geometric"] < options.min_agreement
+    assert choice.descriptor_rank["geometric"] < 0.05 < 0.5 < choice.descriptor_rank["auto"]
+    assert choice.features == "geometric" and 0 < choice.spread["geometric"] <= options.max_vote_spread
+    assert choice.vertex != k2 and np.linalg.norm(v[choice.vertex] - v[k]) < 0.2  # the votes' medoid
+    off = transfer_contact(maps, mesh, mesh, contact, options.model_copy(update={"max_descriptor_rank": 0.0}))
+    assert (off.features, off.vertex) == ("auto", far)
+    # maps without descriptors (a cache from before them) keep the gate as it was
+    bare = {kind: CandidateMap(m.result, m.ensemble) for kind, m in maps.items()}
+    assert transfer_contact(bare, mesh, mesh, contact, options).features == "auto"

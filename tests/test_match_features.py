@@ -156,6 +156,11 @@ def test_candidate_maps_match_an_untextured_target_with_geometric_features():
     # execute keeps the paper's fit even here: the orientation term lost task keypoints on the
     # validation task scenes and maps a left shoe's outside onto a right shoe's inside (recipe schema)
     assert maps["geometric"].result.fit.orientation == 0
+    # the intrinsic descriptors that judge maps the agreement gate shuts out: one row per remeshed vertex
+    d, r = maps["geometric"].descriptors, maps["geometric"].result
+    assert d.source.shape[0] == len(r.source.mesh.vertices) and d.target.shape[0] == len(r.target.mesh.vertices)
+    assert d.source.shape[1] == d.target.shape[1] and d.target_area.shape == (len(r.target.mesh.vertices),)
+    assert np.all(d.target_area > 0)
 
 
 def test_untextured_pairs_get_the_orientation_aware_fit_and_textured_ones_the_papers():

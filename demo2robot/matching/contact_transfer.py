@@ -7,7 +7,8 @@ global solution is less distorted around the keypoint, or the primary cannot set
 transfers at several ZoomOut sizes: one size's map flips a keypoint between neighbouring parts under
 1e-12 m changes of the input (a flower's stem contact onto its leaf), the vote over sizes does not.
 Where the sizes' transfers lie far apart, the map is unstable at the keypoint (a shoe's heel voted
-onto its heel and its collar, 7-10 cm apart).
+onto its heel and its collar, 7-10 cm apart). Where an alternative is a different global solution
+(an ornament's map turned about its axis), the HKS + WKS descriptors at the two images decide.
 """
 
 from __future__ import annotations
@@ -18,17 +19,29 @@ import numpy as np
 
 from demo2robot.features.config import FeatureConfig
 from demo2robot.features.extract import auto_for_appearance
+from demo2robot.geometry.descriptors import geometric_features
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.matching.fmap import FmapConfig
-from demo2robot.matching.local_quality import choose_map, local_distortion, map_agreement, medoid, patch_transfer, vote_spread
+from demo2robot.matching.local_quality import (choose_map, descriptor_rank, local_distortion, map_agreement, medoid,
+                                               patch_transfer, vote_spread)
 from demo2robot.matching.matcher import MatchConfig, MatchInput, MatchResult, match_inputs_at_sizes, prepare_input, with_features
 from demo2robot.matching.partial import PartialConfig
+
+
+@dataclass(frozen=True)
+class PairDescriptors:
+    """HKS + WKS on both remeshed meshes of a pair (shared by its candidate maps) and the target's vertex
+    areas: what local_quality.descriptor_rank compares a keypoint's images by."""
+    source: np.ndarray
+    target: np.ndarray
+    target_area: np.ndarray
 
 
 @dataclass(frozen=True)
 class CandidateMap:
     result: MatchResult  # at the matcher's ZoomOut size: distortion and agreement are measured on it
     ensemble: list[MatchResult]  # one per ZoomOut size that votes for the keypoint's position (may be empty)
+    descriptors: PairDescriptors | None = None
 
 
 @dataclass(frozen=True)
@@ -38,6 +51,7 @@ class KeypointTransfer:
     distortion: dict[str, float]  # local distortion of each candidate map at the keypoint
     agreement: dict[str, float]  # each candidate's agreement with the primary map (map_agreement)
     spread: dict[str, float]  # each candidate's vote spread at the keypoint (local_quality.vote_spread)
+    descriptor_rank: dict[str, float]  # each candidate's image's local_quality.descriptor_rank (empty: none)
 
 
 def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Mesh, options) -> dict[str, CandidateMap]:
@@ -50,6 +64,9 @@ def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Me
         options = options.model_copy(update={"features": features.kind})
     src, tgt = _prepared(cache, source_key, source, options), _prepared(cache, target_key, target, options)
     config = _config(options)
+    first_src, first_tgt = next(iter(src.values())), next(iter(tgt.values()))  # one remesh and basis per mesh
+    descriptors = PairDescriptors(geometric_features(first_src.basis), geometric_features(first_tgt.basis),
+                                  first_tgt.basis.mass)
     out = {}
     for kind in _kinds(options):
         parts = kind.split("+")
@@ -57,29 +74,35 @@ def candidate_maps(cache: dict, source_key, source: Mesh, target_key, target: Me
                 else (src[kind], tgt[kind]))
         # one fit and one ZoomOut run give the map at every size (the remesh and features are shared)
         at = match_inputs_at_sizes(a, b, config, list(dict.fromkeys([config.zoomout, *options.zoomout_sizes])))
-        out[kind] = CandidateMap(at[config.zoomout], [at[size] for size in options.zoomout_sizes])
+        out[kind] = CandidateMap(at[config.zoomout], [at[size] for size in options.zoomout_sizes], descriptors)
     return out
 
 
 def transfer_contact(maps: dict[str, CandidateMap], template: Mesh, target: Mesh, contact, options) -> KeypointTransfer:
     """The contact (perception.demo.Contact) through the first (primary) feature set, or an alternative
     that agrees with it on most of the shape and is less distorted around the contact, or stable where
-    the primary is not (`choose_map`)."""
-    distortion, agreement, spread, votes = {}, {}, {}, {}
+    the primary is not, or a different global solution whose image looks much more like the contact
+    to HKS + WKS (`choose_map`)."""
+    distortion, agreement, spread, votes, images, rank = {}, {}, {}, {}, {}, {}
     primary = next(iter(maps.values())).result
     for kind, candidate in maps.items():
         r = candidate.result
+        keypoint = int(r.source.from_input[contact.vertex])  # on the remeshed template
         distortion[kind] = local_distortion(r.source.mesh.vertices, r.source.mesh.faces, r.target.mesh.vertices,
-                                            r.target.mesh.faces, r.remeshed_source_to_target,
-                                            int(r.source.from_input[contact.vertex]))
+                                            r.target.mesh.faces, r.remeshed_source_to_target, keypoint)
         agreement[kind] = map_agreement(r.target.mesh.vertices, primary.remeshed_source_to_target,
                                         r.remeshed_source_to_target)
         votes[kind] = transfer_votes(candidate, template, target, contact, options.transfer_radius)
         spread[kind] = vote_spread(target.vertices, votes[kind])
+        images[kind] = int(votes[kind][medoid(target.vertices[votes[kind]])])  # on the target's input mesh
+        d = candidate.descriptors
+        if d is not None:
+            rank[kind] = descriptor_rank(d.source, d.target, d.target_area, keypoint,
+                                         int(r.target.from_input[images[kind]]))
     unstable = {kind for kind, s in spread.items() if s > options.max_vote_spread}
-    kind = choose_map(distortion, options.switch_ratio, agreement, options.min_agreement, unstable)
-    chosen = votes[kind]
-    return KeypointTransfer(int(chosen[medoid(target.vertices[chosen])]), kind, distortion, agreement, spread)
+    kind = choose_map(distortion, options.switch_ratio, agreement, options.min_agreement, unstable, rank,
+                      options.max_descriptor_rank, options.descriptor_ratio)
+    return KeypointTransfer(images[kind], kind, distortion, agreement, spread, rank)
 
 
 def transfer_votes(candidate: CandidateMap, template: Mesh, target: Mesh, contact, radius: float) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Where a dense map can be trusted for one keypoint, and how to move the keypoint with it.
 
 A map may be right on most of a shape and wrong around the one point a robot needs (a pen whose grip
-lands on its back end). Two measures, both unsupervised:
+lands on its back end). Unsupervised measures of that, and one way of moving the keypoint:
 
 - local distortion: geodesic distances between the keypoint and sample points, against the
   distances between their images. A map that keeps them is locally near-isometric there. With several
@@ -10,6 +10,10 @@ lands on its back end). Two measures, both unsupervised:
   `map_agreement`): near-isometry is not semantics, and intrinsic HKS/WKS features cannot tell a
   shape from its symmetric twin (a shoe's heel from its toe), so such a map is as undistorted as
   the right one but disagrees with the learned map almost everywhere;
+- descriptor rank: where two maps are different global solutions (a body of revolution turned about
+  its axis, a mirror image), distortion and agreement cannot say which is right, but an intrinsic
+  descriptor (HKS + WKS) at the keypoint's image can, where the keypoint lies at a place the
+  descriptor singles out (an ornament's loop, not its equator) (`descriptor_rank`);
 - patch transfer: the keypoint moves as the medoid of the target vertices whose pull-back lands
   within a radius of it (the preimage of a small patch), not as one vertex's image, which a single
   bad nearest-neighbour assignment would send astray.
@@ -64,7 +68,8 @@ def orientation_kept(source_vertices: np.ndarray, source_faces: np.ndarray, targ
 
 
 def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreement: dict[str, float] | None = None,
-               min_agreement: float = 0.0, unstable: frozenset[str] | set[str] = frozenset()) -> str:
+               min_agreement: float = 0.0, unstable: frozenset[str] | set[str] = frozenset(),
+               rank: dict[str, float] | None = None, max_rank: float = 0.0, rank_ratio: float = 0.0) -> str:
     """The first (primary) key of `distortion`, unless another one, agreeing with the primary on at least
     `min_agreement` of the shape, has a value below switch_ratio times the primary's (the lowest such).
     switch_ratio 1: the least distorted map outright; 0: never switch.
@@ -73,10 +78,21 @@ def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreemen
     keypoint from a stable primary; an unstable primary gives it to the least distorted stable
     alternative that agrees with it, whatever their distortions (a map that cannot settle on a place
     for the keypoint says little by its distortion there). With no such alternative the rule above
-    applies to every agreeing map, unstable ones included. A non-finite distortion never wins."""
+    applies to every agreeing map, unstable ones included. A non-finite distortion never wins.
+
+    `rank` (`descriptor_rank` of each map's image of the keypoint): a stable alternative that the
+    agreement gate shuts out takes the keypoint where its rank is at most `max_rank` and below
+    `rank_ratio` times the primary's (the lowest such; max_rank 0, or a map without a rank: off; a NaN
+    rank never wins, and a primary ranked 0 keeps the keypoint). This comes first: it is the one measure
+    here that can tell two different global solutions apart."""
     primary = next(iter(distortion))
     if switch_ratio <= 0:
         return primary
+    if rank is not None and max_rank > 0 and agreement is not None and all(k in rank for k in distortion):
+        shut_out = [k for k in distortion if k != primary and k not in unstable and np.isfinite(distortion[k])
+                    and agreement[k] < min_agreement and rank[k] <= max_rank and rank[k] < rank_ratio * rank[primary]]
+        if shut_out:
+            return min(shut_out, key=rank.get)
     allowed = [k for k in distortion if k == primary or agreement is None or agreement[k] >= min_agreement]
     stable = [k for k in allowed if k not in unstable and np.isfinite(distortion[k])]
     if primary in unstable:
@@ -94,6 +110,17 @@ def vote_spread(target_vertices: np.ndarray, votes: np.ndarray) -> float:
     points = target_vertices[np.asarray(votes)]
     size = float(np.linalg.norm(np.ptp(target_vertices, axis=0)))
     return float(np.linalg.norm(points - points[medoid(points)], axis=1).max()) / max(size, 1e-12)
+
+
+def descriptor_rank(source_descriptors: np.ndarray, target_descriptors: np.ndarray, target_area: np.ndarray,
+                    keypoint: int, image: int) -> float:
+    """Share of the target's area whose descriptors lie nearer the source keypoint's than its image's do:
+    0 when no target point looks more like the keypoint than its image. Vertex indices on the meshes the
+    descriptors are of. NaN where the image's descriptor (or the keypoint's) is not finite."""
+    d = np.linalg.norm(target_descriptors - source_descriptors[keypoint], axis=1)
+    if not np.isfinite(d[image]):
+        return float("nan")
+    return float(target_area[d < d[image]].sum() / max(float(target_area.sum()), 1e-30))
 
 
 def _both_ways(vertices: np.ndarray, faces: np.ndarray, a: int, b: np.ndarray) -> np.ndarray:

@@ -318,7 +318,9 @@ def plan_recipe(recipe: Recipe, cal: Calibration, progress=None, demo: Demo | No
         others = {k: v for k, v in choice.agreement.items() if k != recipe.match.features}
         log.info("step %s: keypoint moved with the %s map (local distortion %s%s)", step.name, choice.features,
                  ", ".join(f"{k} {v:.3f}" for k, v in choice.distortion.items())
-                 + "; vote spread " + ", ".join(f"{k} {v:.3f}" for k, v in choice.spread.items()),
+                 + "; vote spread " + ", ".join(f"{k} {v:.3f}" for k, v in choice.spread.items())
+                 + ("; descriptor rank " + ", ".join(f"{k} {v:.3f}" for k, v in choice.descriptor_rank.items())
+                    if choice.descriptor_rank else ""),
                  f"; agreement with the {recipe.match.features} map: " + ", ".join(f"{k} {v:.2f}" for k, v in others.items())
                  if others else "")
         keypoint = target.vertices[choice.vertex]

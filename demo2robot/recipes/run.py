@@ -262,7 +262,9 @@ def summary(plan: Plan, reports: dict[str, ArmReport], log_path: Path | None) ->
                        "features": sp.transfer.features if sp.transfer else None,
                        "local_distortion": {k: round(v, 4) for k, v in sp.transfer.distortion.items()} if sp.transfer else None,
                        "agreement": {k: round(v, 3) for k, v in sp.transfer.agreement.items()} if sp.transfer else None,
-                       "vote_spread": {k: round(v, 3) for k, v in sp.transfer.spread.items()} if sp.transfer else None}
+                       "vote_spread": {k: round(v, 3) for k, v in sp.transfer.spread.items()} if sp.transfer else None,
+                       "descriptor_rank": {k: round(v, 4) for k, v in sp.transfer.descriptor_rank.items()}
+                       if sp.transfer else None}
                       for sp in plan.steps],
         "grasps": [{"step": sp.step.name, "arm": sp.arm, "action": sp.step.action,
                     "tcp_pose": np.round(sp.tcp_goal, 5).tolist(),

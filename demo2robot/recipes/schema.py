@@ -109,6 +109,21 @@ class MatchOptions(BaseModel):
                                    "sizes' transfers lie farther than this fraction of the target's bounding-box "
                                    "diagonal from their medoid; an unstable primary map yields the keypoint to a "
                                    "stable alternative (1 or more: off)")
+    # where an alternative is a different global solution (the agreement gate shuts it out), distortion
+    # cannot say which map is right; an intrinsic descriptor can where the keypoint sits at a place it
+    # singles out: the learned map sent an ornament's loop to the equator, whose HKS + WKS ranks 7-55 % of
+    # the ornament's area off the loop's, while HKS/WKS's map (turned about the axis against the learned
+    # one, so the gate shut it out) landed on the loop, within 0.2-5 %.
+    # Chosen on the validation task scenes (benchmarks/bench_keypoint_gate.py --seed 100 --trials 10
+    # --descriptor-rank --descriptor-ratio): 93 -> 96 / 100 keypoints, 95 or more at every rank from 0.05
+    # to 0.2 and ratio up to 1; fired on the ornament only (the test scenes, scored once: 87 -> 88 / 100,
+    # a shoe's heel lost there)
+    max_descriptor_rank: float = Field(0.1, ge=0, le=1, description="a stable alternative that fails "
+                                       "min_agreement takes the keypoint when its image's HKS + WKS descriptor is "
+                                       "among this fraction of the target's area nearest the keypoint's own, and "
+                                       "descriptor_ratio holds (0: off)")
+    descriptor_ratio: float = Field(0.75, ge=0, description="an alternative the agreement gate shuts out needs a "
+                                    "descriptor rank below this times the primary map's")
     # a single ZoomOut size's map flips some keypoints between neighbouring parts under 1e-12 m input
     # changes; the medoid of the transfers at several sizes does not (benchmarks/bench_keypoints.py)
     zoomout_sizes: list[Annotated[int, Field(ge=2, le=100)]] = Field(
