@@ -94,7 +94,7 @@ def transfer_contact(maps: dict[str, CandidateMap], template: Mesh, target: Mesh
                                         r.remeshed_source_to_target)
         votes[kind] = transfer_votes(candidate, template, target, contact, options.transfer_radius)
         spread[kind] = vote_spread(target.vertices, votes[kind])
-        images[kind] = int(votes[kind][medoid(target.vertices[votes[kind]])])  # on the target's input mesh
+        images[kind] = _voted(target, votes[kind])  # on the target's input mesh
         d = candidate.descriptors
         if d is not None:
             rank[kind] = descriptor_rank(d.source, d.target, d.target_area, keypoint,
@@ -115,7 +115,11 @@ def transfer_votes(candidate: CandidateMap, template: Mesh, target: Mesh, contac
 
 def consensus_transfer(candidate: CandidateMap, template: Mesh, target: Mesh, contact, radius: float) -> int:
     """Target vertex: the medoid of the ensemble's patch transfers (`transfer_votes`)."""
-    votes = transfer_votes(candidate, template, target, contact, radius)
+    return _voted(target, transfer_votes(candidate, template, target, contact, radius))
+
+
+def _voted(target: Mesh, votes: np.ndarray) -> int:
+    """The medoid of the votes (target vertices)."""
     return int(votes[medoid(target.vertices[votes])])
 
 
