@@ -35,7 +35,7 @@ def main() -> None:
     args = ap.parse_args()
 
     dataset = DenseCorr3D(synthetic_training_set(args.instances).root)
-    config = MatchConfig(vertices=None)
+    config = MatchConfig(vertices=None, geometric_check=False)  # the sweep ran before the check existed
     plain = demo2robot_method(config)
     methods = {"geometric": BenchMethod(plain, FeatureConfig(kind="geometric"))}
     for ckpt in args.checkpoints.split(","):

@@ -13,7 +13,10 @@ with the pre-sweep settings' row ("column") as the peer in the same run.
 A variant is `NORM[:key=value...]`: NORM is column, vertex (unit rows) or auto (what `match` does by
 default: features.extract.fmap_norm_of); keys m (multiplies alpha, entropy and sum-to-1: the balance
 against the descriptor term, which commutativity shares), eig (sum|max), alpha, beta, ent, sum
-(absolute weights, applied after m); eig is sum unless named, but for auto.
+(absolute weights, applied after m), w (the HKS/WKS share beside the learned features,
+FeatureConfig.geometric_weight; scaled by the same NORM as the learned block), check (1: with
+`match`'s geometric check, MatchConfig.geometric_check; every row is without it unless named); eig is
+sum unless named, but for auto.
 
     .venv/bin/python benchmarks/bench_feature_scale.py [--features learned] [--variants column,vertex:m=0.01,...]
 """
@@ -45,35 +48,42 @@ FEATURES = {
 KEYS = {"alpha": "alpha", "beta": "beta", "ent": "entropy", "sum": "sum_to_one"}
 
 
-def parse_variant(spec: str) -> tuple[str, FmapConfig]:
-    """(norm, solver settings) of one `NORM[:key=value...]` spec."""
+def parse_variant(spec: str) -> tuple[str, FmapConfig, float | None, bool]:
+    """(norm, solver settings, HKS/WKS share or None, geometric check) of one `NORM[:key=value...]` spec."""
     norm, *pairs = spec.split(":")
     if norm not in ("auto", "column", "vertex"):
         raise SystemExit(f"variant {spec!r}: the norm is auto, column or vertex, not {norm!r}")
     base = FmapConfig()
     # column and vertex rows name every setting they differ in; auto is the product's default fit
     values: dict[str, object] = {} if norm == "auto" else {"eigenvalues": "sum"}
-    m = 1.0
+    m, w, checked = 1.0, None, False
     for pair in pairs:
         key, _, value = pair.partition("=")
         if key == "m":
             m = float(value)
+        elif key == "w":
+            w = float(value)
+        elif key == "check":
+            if value not in ("0", "1"):
+                raise SystemExit(f"variant {spec!r}: check is 0 or 1, not {value!r}")
+            checked = value == "1"
         elif key == "eig":
             values["eigenvalues"] = value
         elif key in KEYS:
             values[KEYS[key]] = float(value)
         else:
-            raise SystemExit(f"variant {spec!r}: unknown key {key!r} (m, eig, {', '.join(KEYS)})")
+            raise SystemExit(f"variant {spec!r}: unknown key {key!r} (m, w, check, eig, {', '.join(KEYS)})")
     scaled = {"alpha": base.alpha * m, "entropy": base.entropy * m, "sum_to_one": base.sum_to_one * m}
-    return norm, FmapConfig(**{**scaled, **values})
+    return norm, FmapConfig(**{**scaled, **values}), w, checked
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--features", default="learned", choices=sorted(FEATURES))
     ap.add_argument("--variants", default=DEFAULT_VARIANTS, help="comma-separated NORM[:key=value...] specs")
-    ap.add_argument("--split", default="val", choices=["val", "test"],
-                    help="val: the training set's validation instances (choose here); test: the bench's suite, once")
+    ap.add_argument("--split", default="val", choices=["val", "val-held-out", "test"],
+                    help="val: the training set's validation instances, val-held-out: the held-out categories drawn "
+                         "at the training seed (choose on these two); test: the bench's suite, once")
     ap.add_argument("--categories", default=None, help="comma-separated subset")
     ap.add_argument("--with-geometric", action="store_true",
                     help="also an HKS/WKS row at the product's settings (the goal's peer in the same run)")
@@ -86,13 +96,18 @@ def main() -> None:
         specs.insert(0, "column")
     methods = {}
     for spec in specs:
-        norm, fmap = parse_variant(spec)
-        methods[spec] = BenchMethod(demo2robot_method(MatchConfig(vertices=None, fmap=fmap)), FEATURES[args.features](norm))
+        norm, fmap, w, checked = parse_variant(spec)
+        features = FEATURES[args.features](norm)
+        if w is not None:
+            features = features.model_copy(update={"geometric_weight": w})
+        methods[spec] = BenchMethod(demo2robot_method(MatchConfig(vertices=None, fmap=fmap, geometric_check=checked)),
+                                    features)
     if args.with_geometric:
         methods["hks-wks"] = BenchMethod(demo2robot_method(MatchConfig(vertices=None)), FeatureConfig(kind="geometric"))
     t0 = time.perf_counter()
     result = run_dataset(args.split, dataset, methods, MatchConfig(vertices=None),
-                         args.categories.split(",") if args.categories else None, split=args.split)
+                         args.categories.split(",") if args.categories else None,
+                         split="val" if args.split == "val" else "test")  # val-held-out keeps its shapes in "test"
     rows = {name: {"auc": r.all.auc, "err": r.all.err, "held_out_auc": r.held_out.auc if r.held_out else None,
                    "pairs": sum(c.pairs for c in r.categories.values()),
                    "all_with_self": r.all_with_self.auc if r.all_with_self else None,

@@ -72,6 +72,10 @@ def main() -> None:
     src_r, tgt_r = result.source.mesh, result.target.mesh
     peer, _ = best_of(lambda: pyfm_match(src_r, tgt_r), args.repeats)
     print(f"pyFM (WKS, fit 35, ZoomOut to 50) on the same remeshed pair: {peer:.2f} s -> ratio ours / pyFM = {wall / peer:.2f}x")
+    bare, _ = best_of(lambda: match_meshes(source, target, config.model_copy(update={"geometric_check": False})),
+                      args.repeats)
+    print(f"demo2robot match --no-geometric-check: {bare:.2f} s -> the check costs {wall - bare:.2f} s "
+          f"({wall / bare:.2f}x; it kept the {result.check.kept} map here)")
     geo, _ = best_of(lambda: match_meshes(source, target, MatchConfig(features="geometric")), args.repeats)
     print(f"demo2robot match --features geometric: {geo:.2f} s -> learned / geometric = {wall / geo:.2f}x")
     if args.dinov2:

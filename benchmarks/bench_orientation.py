@@ -44,7 +44,8 @@ def main() -> None:
     methods = {}
     for kind in args.features.split(","):
         for w in (float(x) for x in args.weights.split(",")):
-            config = MatchConfig(vertices=None, fmap=FmapConfig(orientation=w))
+            # no geometric check: the sweep ran before it existed, and it would swap in HKS/WKS maps
+            config = MatchConfig(vertices=None, fmap=FmapConfig(orientation=w), geometric_check=False)
             methods[f"{kind} orientation={w:g}"] = BenchMethod(demo2robot_method(config), features[kind])
     t0 = time.perf_counter()
     result = run_dataset(args.split, dataset, methods, MatchConfig(vertices=None),

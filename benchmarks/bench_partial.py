@@ -97,7 +97,7 @@ def main() -> None:
     dataset = synthetic_split(args.split)
     by_cat = {c: v[:args.instances] for c, v in dataset.categories(args.split).items() if c in args.categories.split(",")}
     views = [int(v) for v in args.views.split(",")]
-    base = MatchConfig()
+    base = MatchConfig(geometric_check=False)  # measured before the check existed (the partial solver never runs it)
     solvers = {"full solver": PartialConfig(mode="off")}
     for x in (float(v) for v in args.smoothing.split(",")):
         solvers[f"partial s={x:g}"] = PartialConfig(mode="auto", smoothing=x)

@@ -1,19 +1,36 @@
-"""The two synthetic splits the matcher's benchmarks choose and score on (imported by the bench scripts)."""
+"""The synthetic splits the matcher's benchmarks choose and score on (imported by the bench scripts)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from demo2robot.datasets.densecorr3d import DenseCorr3D
+
+VAL_HELD_OUT_INSTANCES = 5  # per held-out category: 20 ordered pairs without self-pairs
 
 
 def synthetic_split(split: str) -> DenseCorr3D:
     """val: the training set's validation instances (generator seed 1, 4 per category, never trained
-    on): choose settings here. test: the bench's suite (`demo2robot bench --suite synthetic`: seed 0,
-    8 instances, 6 held out), scored once per change that ships."""
+    on): choose settings here. val-held-out: the held-out categories (pear, eggplant, cucumber, never
+    trained on) drawn at the training seed 1, so none is a test instance (the test draws them at seed
+    0): choose here what the held-out goal depends on. test: the bench's suite (`demo2robot bench
+    --suite synthetic`: seed 0, 8 instances, 6 held out), scored once per change that ships."""
     if split == "val":
         from demo2robot.training.data import synthetic_training_set
         return DenseCorr3D(synthetic_training_set(14).root)
     from demo2robot.cli import synthetic_root
-    from demo2robot.datasets.synthetic.generate import generate_dataset
+    from demo2robot.datasets.synthetic.categories import CATEGORIES
+    from demo2robot.datasets.synthetic.generate import GENERATOR_VERSION, generate_dataset
+    if split == "val-held-out":
+        from demo2robot.cache import cache_dir
+        from demo2robot.training.data import TRAIN_SEED
+        names = [n for n, c in CATEGORIES.items() if c.held_out]
+        root = (cache_dir() or Path("outputs")) / "datasets" / (
+            f"synthetic-v{GENERATOR_VERSION}-held-out-val-s{TRAIN_SEED}-h{VAL_HELD_OUT_INSTANCES}")
+        # all of them in the dataset's "test" list with nothing to train on: DenseCorr3D.held_out() names them
+        generate_dataset(root, names, 0, VAL_HELD_OUT_INSTANCES, TRAIN_SEED, lambda s: None,
+                         split_rule=lambda n, held_out: (0, 0, n))
+        return DenseCorr3D(root)
     root = synthetic_root(0, 8, 6)
     generate_dataset(root, None, 8, 6, 0, lambda s: None)
     return DenseCorr3D(root)

@@ -160,6 +160,9 @@ def match(
                                                 "features meet an untextured mesh]"),
     partial: str = typer.Option("off", metavar="off|auto|on", help="partial functional maps for one-sided scans: auto "
                                 "when a mesh's open area says so (see the README)"),
+    geometric_check: bool = typer.Option(True, "--geometric-check/--no-geometric-check",
+                                         help="learned features: also fit HKS/WKS and keep that map where it fits both "
+                                              "feature sets better (catches whole-shape flips; see the README)"),
     picture: Optional[Path] = typer.Option(None, metavar="PNG", help="also write a correspondence picture (.png)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (timings, counts) on stdout, nothing else"),
 ) -> None:
@@ -187,7 +190,7 @@ def match(
                         geometric_weight)
     config = MatchConfig(vertices=vertices or None, features=fc, p2p=p2p, zoomout=zoomout or None,
                          fast_remesh=remesh == "fast", fmap=FmapConfig(orientation=orientation or 0.0),
-                         partial=PartialConfig(mode=partial))
+                         partial=PartialConfig(mode=partial), geometric_check=geometric_check)
 
     t0 = time.perf_counter()
     src_mesh, tgt_mesh = _load(source), _load(target)
@@ -230,6 +233,7 @@ def _match_summary(result, src_mesh, tgt_mesh, load_time: float, **extra_times: 
     timings["total"] = load_time + result.timings["total"] + sum(extra_times.values())
     return {
         "features": result.features.model_dump(),
+        "geometric_check": result.check.as_dict() if result.check is not None else None,
         "timings": {k: round(v, 4) for k, v in timings.items()},
         "vertices": {
             "source_input": src_mesh.n_vertices,

@@ -135,8 +135,9 @@ def test_auto_on_an_untextured_pair_takes_geometric_features_and_says_so(mugs, t
     s, _ = _match_json(plain, plain, "--out", tmp_path / "m.npz", "--vertices", 300, "--orientation", "0")
     assert s["fmap"]["orientation"] == 0 and "orientation" not in s["fmap"]["terms"]  # the user's, 0 too, is kept
     # a backbone the user names is kept: it renders the plain mesh grey, and the log says so
-    s, stderr = _match_json(mugs[0], plain, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour")
-    assert s["features"]["kind"] == "colour"
+    s, stderr = _match_json(mugs[0], plain, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour",
+                            "--no-geometric-check")  # the learned map's own fit (the check may keep HKS/WKS's)
+    assert s["features"]["kind"] == "colour" and s["geometric_check"] is None
     assert s["features"]["fmap_norm"] == "vertex" and s["fmap"]["eigenvalues"] == "max"  # the paper's pair
     assert "plain has no texture or vertex colours: features come from shading only" in stderr
 

@@ -116,6 +116,8 @@ def ablations(config: MatchConfig) -> dict[str, BenchMethod]:
     if fc.kind in GEOMETRIC_KINDS:
         return rows
     plain = demo2robot_method(config)
+    rows["demo2robot-no-geometric-check"] = BenchMethod(
+        demo2robot_method(config.model_copy(update={"geometric_check": False})))
     rows["demo2robot-no-refiner"] = BenchMethod(plain, fc.model_copy(update={"refine": False}))
     rows["demo2robot-jbu"] = BenchMethod(plain, fc.model_copy(update={"render": fc.render.model_copy(update={"upsample": "jbu"})}))
     rows["demo2robot-geometric"] = BenchMethod(plain, FeatureConfig(kind="geometric"))

@@ -140,7 +140,9 @@ def _side_by_side(sources: list[MatchInput], targets: list[MatchInput]) -> tuple
 def _config(options) -> MatchConfig:
     return MatchConfig(features=FeatureConfig(kind=options.features, fmap_norm=options.fmap_norm),
                        vertices=options.vertices, fast_remesh=options.remesh == "fast",
-                       fmap=FmapConfig(orientation=options.orientation), partial=PartialConfig(mode=options.partial))
+                       fmap=FmapConfig(orientation=options.orientation), partial=PartialConfig(mode=options.partial),
+                       # the keypoints choose among their own candidate maps (HKS/WKS among them): no second check
+                       geometric_check=False)
 
 
 def _prepared(cache: dict, key, mesh: Mesh, options) -> dict[str, MatchInput]:

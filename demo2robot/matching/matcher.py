@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -11,17 +12,20 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from threadpoolctl import threadpool_limits
 
-from demo2robot.features.config import FeatureConfig
+from demo2robot.features.config import GEOMETRIC_KINDS, FeatureConfig
 from demo2robot.features.extract import FeaturesUsed, auto_for_appearance, resolve_features
+from demo2robot.geometry.descriptors import geometric_features
 from demo2robot.geometry.holes import open_area_fraction
 from demo2robot.geometry.mesh import Mesh
 from demo2robot.geometry.prepare import PreparedMesh, prepare_mesh
 from demo2robot.geometry.spectral import SpectralBasis, spectral_basis
 from demo2robot.matching.fmap import FmapConfig, FmapResult, entropy_samples_of, fit_functional_map, orientation_operators
+from demo2robot.matching.geometric_check import CheckOutcome, check
 from demo2robot.matching.partial import (Overlap, PartialConfig, decide, fit_partial_map, masked_point_maps,
                                          partial_zoomout_sizes)
 from demo2robot.matching.pointwise import P2PMethod, extract_p2p, pi_argmax, spectral_nn_reverse, zoomout_sizes
 
+log = logging.getLogger("demo2robot")
 STAGES = ("remesh", "operators", "descriptors", "render", "backbone", "lift", "refine", "fmap", "p2p")
 
 
@@ -42,6 +46,10 @@ class MatchConfig(BaseModel):
     zoomout: int | None = Field(50, ge=2, description="refine with ZoomOut up to this many eigenfunctions; None = off")
     # off by default: see PARTIAL_DEFAULT in partial.py (what validation measured)
     partial: PartialConfig = PartialConfig(mode="off")
+    # learned features: also fit HKS/WKS and keep its map where it explains both feature sets
+    # (geometric_check.py; validation All 0.860 -> 0.852, held-out categories 0.858 -> 0.944)
+    geometric_check: bool = Field(True, description="learned features: a second map from HKS/WKS, kept where it "
+                                  "fits HKS/WKS better and the learned features no worse than 2x (full matching only)")
 
     @field_validator("features", mode="before")
     @classmethod
@@ -64,6 +72,7 @@ class MatchResult:
     timings: dict[str, float] = field(default_factory=dict)
     overlap: Overlap | None = None  # full or partial matching, and the masks
     fit: FmapConfig | None = None  # the functional-map settings used (the untextured fit may differ from the config's)
+    check: CheckOutcome | None = None  # the geometric check's residuals and choice, where it ran
 
 
 @contextmanager
@@ -210,13 +219,40 @@ def match_inputs_at_sizes(
     opened = (0.0, 0.0) if config.partial.mode == "off" else \
         (open_area_fraction(src.prepared.mesh), open_area_fraction(tgt.prepared.mesh))
     partial = decide(*opened, config.partial)
+    asked = config.fmap
     config = config.model_copy(update={"fmap": fit_for(config.fmap, src.used, any(partial))})
     # BLAS single-threaded from the fit's set-up to the point maps: a multi-threaded product rounds
     # differently at each thread count, which moved a pen's keypoint to its other end (a nearly
     # symmetric fit has near-equal minima). One thread: the same map from the same inputs at any count.
     # The products are small at the default 2000 vertices (unremeshed inputs with --p2p argmax pay).
     with threadpool_limits(limits=1, user_api="blas"):
-        return _fit_and_point_maps(src, tgt, config, sizes, opened, partial, timings, report)
+        results = _fit_and_point_maps(src, tgt, config, sizes, opened, partial, timings, report)
+        if not config.geometric_check or any(partial) or src.used.kind in GEOMETRIC_KINDS:
+            return results
+        return _geometric_check(src, tgt, config.model_copy(update={"fmap": asked}), sizes, opened, results,
+                                timings, report)
+
+
+def _geometric_check(src: MatchInput, tgt: MatchInput, config: MatchConfig, sizes, opened: tuple[float, float],
+                     results: dict[int | None, MatchResult], timings: dict[str, float],
+                     report: Callable[[str], None] | None) -> dict[int | None, MatchResult]:
+    """Each size's learned map against the HKS/WKS map at that size (geometric_check.check); `config`
+    carries the fit as asked, resolved here for HKS/WKS (fit_for) as `--features geometric` would."""
+    n = config.features.descriptors_per_type
+    with _timed(timings, "descriptors", report):
+        alt = [replace(item, features=geometric_features(item.basis, "geometric", n),
+                       used=FeaturesUsed(kind="geometric")) for item in (src, tgt)]
+    fit = config.model_copy(update={"fmap": fit_for(config.fmap, alt[0].used)})
+    other = _fit_and_point_maps(*alt, fit, sizes, opened, (False, False), timings, report)
+    out = {}
+    for size, mine in results.items():
+        theirs = other[size]
+        outcome = check((src.features, tgt.features), (alt[0].features, alt[1].features), tgt.basis.mass,
+                        mine.remeshed_target_to_source, theirs.remeshed_target_to_source)
+        kept = theirs if outcome.kept == "hks-wks" else mine
+        out[size] = replace(kept, features=mine.features, check=outcome, timings=dict(timings))
+    log.info("geometric check: %s", ", ".join(f"ZoomOut {size}: kept the {r.check.kept} map" for size, r in out.items()))
+    return out
 
 
 def _fit_and_point_maps(src: MatchInput, tgt: MatchInput, config: MatchConfig, sizes, opened: tuple[float, float],
