@@ -130,6 +130,9 @@ UpsampleOpt = Annotated[str, typer.Option("--upsample", metavar="bilinear|jbu",
                                           help="feature upsampling: bilinear, or jbu (joint bilateral, RGB-guided)")]
 ViewsOpt = Annotated[int, typer.Option("--views", metavar="N", help="rendered views (3 lateral + top + bottom)")]
 ResolutionOpt = Annotated[int, typer.Option("--resolution", metavar="PX", help="render size in pixels (384; 512 optional)")]
+GeometricCheckOpt = Annotated[bool, typer.Option(
+    "--geometric-check/--no-geometric-check", help="learned features: also fit HKS/WKS and keep that map where it fits "
+                                                   "both feature sets better (catches whole-shape flips; see the README)")]
 GeometricWeightOpt = Annotated[float, typer.Option(
     "--geometric-weight", metavar="W", help="learned features: share of the descriptor term given to HKS/WKS beside them "
                                           "(0: learned only)")]
@@ -160,9 +163,7 @@ def match(
                                                 "features meet an untextured mesh]"),
     partial: str = typer.Option("off", metavar="off|auto|on", help="partial functional maps for one-sided scans: auto "
                                 "when a mesh's open area says so (see the README)"),
-    geometric_check: bool = typer.Option(True, "--geometric-check/--no-geometric-check",
-                                         help="learned features: also fit HKS/WKS and keep that map where it fits both "
-                                              "feature sets better (catches whole-shape flips; see the README)"),
+    geometric_check: GeometricCheckOpt = True,
     picture: Optional[Path] = typer.Option(None, metavar="PNG", help="also write a correspondence picture (.png)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (timings, counts) on stdout, nothing else"),
 ) -> None:
@@ -196,7 +197,7 @@ def match(
     src_mesh, tgt_mesh = _load(source), _load(target)
     source_kp = load_keypoints(keypoints, src_mesh) if keypoints else None
     load_time = time.perf_counter() - t0
-    with stage_progress(not as_json, 8) as report:
+    with stage_progress(not as_json, 11 if geometric_check else 8) as report:  # the check: 3 stages more
         result = match_meshes(src_mesh, tgt_mesh, config, report, keep_fit=orientation is not None)
     Correspondence(result.target_to_source, result.source_to_target, result.C, result.features.model_dump_json()).save(out)
     if picture is not None:
@@ -220,6 +221,9 @@ def match(
     else:
         err.print(f"map written to {out} ({summary['vertices']['target_input']} target vertices) "
                   f"in {summary['timings']['total']:.1f} s")
+        if result.check is not None:
+            err.print("geometric check: kept the " + ("HKS/WKS map (it fits both feature sets better than the learned "
+                                                      "map)" if result.check.kept == "hks-wks" else "learned map"))
         for kp in summary.get("keypoints", []):
             err.print(f"keypoint {kp['name']}: source vertex {kp['source_vertex']} -> target vertex {kp['target_vertex']} "
                       f"at {', '.join(f'{x:.4f}' for x in kp['target_point'])}")
@@ -259,6 +263,7 @@ def color_transfer(
     views: ViewsOpt = 5,
     resolution: ResolutionOpt = 384,
     geometric_weight: GeometricWeightOpt = 0.0,
+    geometric_check: GeometricCheckOpt = True,
     vertices: int = typer.Option(2000, metavar="N", help="remeshing target vertex count"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (outputs, features used, timings, "
                                                       "counts) on stdout, nothing else"),
@@ -282,8 +287,9 @@ def color_transfer(
     if not src_mesh.has_appearance:
         raise InputError(source, "has no texture or vertex colours to transfer")
     load_time = time.perf_counter() - t0
-    with stage_progress(not as_json, 8) as report:
-        result = match_meshes(src_mesh, tgt_mesh, MatchConfig(vertices=vertices, features=fc), report)
+    with stage_progress(not as_json, 11 if geometric_check else 8) as report:
+        result = match_meshes(src_mesh, tgt_mesh, MatchConfig(vertices=vertices, features=fc,
+                                                              geometric_check=geometric_check), report)
     t1 = time.perf_counter()
     simplified = result.target.mesh
     simplified = dc_replace(simplified, vertices=result.target.transform.invert(simplified.vertices))  # back to input units

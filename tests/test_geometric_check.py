@@ -58,6 +58,17 @@ def test_a_tie_on_hks_wks_keeps_the_features_map():
     assert check(learned, geometric, MASS, by_learned=SAME, by_geometric=SAME).kept == "features"
 
 
+def test_the_learned_bound_is_strict():
+    # learned residuals 1 under the learned map, exactly 2 under HKS/WKS's; HKS/WKS fits its own map exactly
+    learned = (np.array([[1.0], [2.0], [0.0]]), np.zeros((2, 1)))
+    geometric = (np.array([[5.0], [0.0], [0.0]]), np.zeros((2, 1)))
+    by_learned, by_geometric, mass = np.array([0, 0]), np.array([1, 2]), np.ones(2)
+    outcome = check(learned, geometric, mass, by_learned, by_geometric)
+    assert (outcome.learned_under_learned, outcome.learned_under_geometric) == (1.0, 2.0)
+    assert geometric_check.LEARNED_SLACK == 2.0 and outcome.kept == "features"
+    assert check(learned, geometric, mass, by_learned, by_geometric, slack=2.0 + 1e-9).kept == "hks-wks"
+
+
 @pytest.fixture(scope="module")
 def mug_inputs():
     config = MatchConfig(vertices=300, features="colour")
@@ -81,7 +92,7 @@ def test_match_returns_the_map_the_check_kept(mug_inputs, monkeypatch, kept):
     expected = theirs if kept == "hks-wks" else mine
     assert np.array_equal(result.target_to_source, expected.target_to_source)
     assert np.array_equal(result.source_to_target, expected.source_to_target)
-    assert np.allclose(result.C, expected.C)
+    assert np.allclose(result.C, expected.C) and result.fit == expected.fit
     assert result.check.kept == kept and result.features.kind == "colour"  # the features asked for stay on record
     assert result.timings["total"] >= mine.timings["total"]
 
@@ -99,3 +110,56 @@ def test_execute_keeps_its_own_candidate_maps():
     from demo2robot.matching.contact_transfer import _config
     from demo2robot.recipes.schema import MatchOptions
     assert MatchConfig().geometric_check and not _config(MatchOptions()).geometric_check
+
+
+def test_match_says_which_map_it_kept(tmp_path):
+    import json
+
+    from demo2robot.datasets.synthetic.generate import write_obj
+    from test_cli import run_cli
+    paths = []
+    for i in (0, 1):
+        paths.append(tmp_path / f"mug{i}.obj")
+        write_obj(make_instance(CATEGORIES["mug"], i).color_mesh, paths[-1])
+    proc = run_cli("match", *paths, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour")
+    assert proc.returncode == 0, proc.stderr
+    assert "geometric check: kept the" in proc.stderr
+    proc = run_cli("match", *paths, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour", "--json")
+    check_json = json.loads(proc.stdout)["geometric_check"]
+    assert check_json["kept"] in ("features", "hks-wks") and len(check_json["learned_residual"]) == 2
+    proc = run_cli("match", *paths, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "colour",
+                   "--no-geometric-check", "--json")
+    assert json.loads(proc.stdout)["geometric_check"] is None
+
+
+def test_the_check_compares_both_maps_at_every_size(mug_inputs):
+    """Without stubs: each size's residuals are the two plain maps' (target areas), the rule's pick is
+    returned, with the fit that made it."""
+    from demo2robot.matching.matcher import match_inputs_at_sizes
+    config, (ls, lt), (gs, gt) = mug_inputs
+    plain = config.model_copy(update={"geometric_check": False})
+    sizes = [None, config.zoomout]
+    got = match_inputs_at_sizes(ls, lt, config, sizes)
+    mine, theirs = match_inputs_at_sizes(ls, lt, plain, sizes), match_inputs_at_sizes(gs, gt, plain, sizes)
+    for size in sizes:
+        a, b = mine[size].remeshed_target_to_source, theirs[size].remeshed_target_to_source
+        mass = lt.basis.mass
+        c = got[size].check
+        assert c.learned_under_learned == pytest.approx(feature_residual(ls.features, lt.features, a, mass))
+        assert c.learned_under_geometric == pytest.approx(feature_residual(ls.features, lt.features, b, mass))
+        assert c.geometric_under_learned == pytest.approx(feature_residual(gs.features, gt.features, a, mass))
+        assert c.geometric_under_geometric == pytest.approx(feature_residual(gs.features, gt.features, b, mass))
+        rule = c.geometric_under_geometric < c.geometric_under_learned and \
+            c.learned_under_geometric < geometric_check.LEARNED_SLACK * c.learned_under_learned
+        assert c.kept == ("hks-wks" if rule else "features")
+        expected = theirs[size] if rule else mine[size]
+        assert np.array_equal(got[size].remeshed_target_to_source, expected.remeshed_target_to_source)
+        assert got[size].fit == expected.fit  # HKS/WKS's fit has the per-channel eigenvalue scaling
+    assert mine[None].fit.eigenvalues == "max" and theirs[None].fit.eigenvalues == "sum"
+
+
+def test_the_mix_skips_the_check(mug_inputs):
+    from demo2robot.features.config import FeatureConfig
+    config, (ls, lt), _ = mug_inputs
+    mixed = config.model_copy(update={"features": FeatureConfig(kind="colour", geometric_weight=0.5)})
+    assert match_inputs(ls, lt, mixed).check is None

@@ -227,7 +227,9 @@ def match_inputs_at_sizes(
     # The products are small at the default 2000 vertices (unremeshed inputs with --p2p argmax pay).
     with threadpool_limits(limits=1, user_api="blas"):
         results = _fit_and_point_maps(src, tgt, config, sizes, opened, partial, timings, report)
-        if not config.geometric_check or any(partial) or src.used.kind in GEOMETRIC_KINDS:
+        # learned features alone: HKS/WKS features and the learned + HKS/WKS mix (never validated with it) skip it
+        if (not config.geometric_check or any(partial) or src.used.kind in GEOMETRIC_KINDS
+                or config.features.geometric_weight > 0):
             return results
         return _geometric_check(src, tgt, config.model_copy(update={"fmap": asked}), sizes, opened, results,
                                 timings, report)
@@ -251,7 +253,8 @@ def _geometric_check(src: MatchInput, tgt: MatchInput, config: MatchConfig, size
                         mine.remeshed_target_to_source, theirs.remeshed_target_to_source)
         kept = theirs if outcome.kept == "hks-wks" else mine
         out[size] = replace(kept, features=mine.features, check=outcome, timings=dict(timings))
-    log.info("geometric check: %s", ", ".join(f"ZoomOut {size}: kept the {r.check.kept} map" for size, r in out.items()))
+    # debug: a bench logs one per pair; `match` says it in its summary and --json
+    log.debug("geometric check: %s", ", ".join(f"ZoomOut {size}: kept the {r.check.kept} map" for size, r in out.items()))
     return out
 
 

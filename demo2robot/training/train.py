@@ -213,7 +213,8 @@ class Validator:
         self.dists = {i.id: distance_to_groups(i.simple_mesh.vertices, i.simple_mesh.faces, i.groups) for i in instances}
         # features are supplied, not computed; k = 10 without ZoomOut: cheaper, and it is the
         # criterion the shipped checkpoint's best epoch was chosen by
-        self.config = MatchConfig(vertices=None, features="geometric", zoomout=None)
+        # no geometric check: the criterion predates it, and it would swap HKS/WKS maps into the refiner's score
+        self.config = MatchConfig(vertices=None, features="geometric", zoomout=None, geometric_check=False)
         by_cat: dict[str, list[int]] = {}
         for k, inst in enumerate(instances):
             by_cat.setdefault(inst.category, []).append(k)
