@@ -4,8 +4,8 @@ A learned map can land on a whole-shape flip of the truth (a cucumber end for en
 down) on a category the refiner never saw: the learned features then prefer the flip, and nothing in
 their own energy says otherwise. Intrinsic descriptors see the shape's own asymmetry, however
 slight. So the check fits the same solver on HKS + WKS and keeps that map where it matches the HKS +
-WKS descriptors strictly better than the learned map does, and the learned features no worse than
-LEARNED_SLACK times the learned map's own residual (a map the learned features reject outright is not
+WKS descriptors strictly better than the learned map does, and the learned features less than
+LEARNED_SLACK times as badly as the learned map itself (a map the learned features reject outright is not
 taken). Chosen on the validation splits (benchmarks/bench_geometric_check.py, benchmarks/RESULTS.md).
 """
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# the learned features' residual under the HKS/WKS map, at most this many times the learned map's;
+# the learned features' residual under the HKS/WKS map, below this many times the learned map's;
 # validation: 1.5 lost the held-out gain (0.886 vs 0.944), 2 and 3 gave the same choices
 LEARNED_SLACK = 2.0
 
