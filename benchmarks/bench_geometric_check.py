@@ -107,7 +107,7 @@ def summary(rows: list[dict], pick) -> tuple[float, float | None, dict[str, floa
     for r in rows:
         cats[r["category"]].append(r[f"auc_{pick(r)}"])
     per = {c: float(np.mean(v)) for c, v in cats.items()}
-    held = [per[c] for c in per if any(r["held_out"] for r in rows if r["category"] == c)]
+    held = [per[c] for c in {r["category"] for r in rows if r["held_out"]}]
     return float(np.mean(list(per.values()))), (float(np.mean(held)) if held else None), per
 
 

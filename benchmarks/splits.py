@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from demo2robot.datasets.densecorr3d import DenseCorr3D
 
 VAL_HELD_OUT_INSTANCES = 5  # per held-out category: 20 ordered pairs without self-pairs
@@ -20,16 +18,14 @@ def synthetic_split(split: str) -> DenseCorr3D:
         return DenseCorr3D(synthetic_training_set(14).root)
     from demo2robot.cli import synthetic_root
     from demo2robot.datasets.synthetic.categories import CATEGORIES
-    from demo2robot.datasets.synthetic.generate import GENERATOR_VERSION, generate_dataset
+    from demo2robot.datasets.synthetic.generate import generate_dataset
     if split == "val-held-out":
-        from demo2robot.cache import cache_dir
         from demo2robot.training.data import TRAIN_SEED
-        names = [n for n, c in CATEGORIES.items() if c.held_out]
-        root = (cache_dir() or Path("outputs")) / "datasets" / (
-            f"synthetic-v{GENERATOR_VERSION}-held-out-val-s{TRAIN_SEED}-h{VAL_HELD_OUT_INSTANCES}")
-        # all of them in the dataset's "test" list with nothing to train on: DenseCorr3D.held_out() names them
-        generate_dataset(root, names, 0, VAL_HELD_OUT_INSTANCES, TRAIN_SEED, lambda s: None,
-                         split_rule=lambda n, held_out: (0, 0, n))
+        # held-out categories only: all in the dataset's "test" list with nothing to train on, so
+        # DenseCorr3D.held_out() names them, as in the bench's suite
+        root = synthetic_root(TRAIN_SEED, 0, VAL_HELD_OUT_INSTANCES)
+        generate_dataset(root, [n for n, c in CATEGORIES.items() if c.held_out], 0, VAL_HELD_OUT_INSTANCES,
+                         TRAIN_SEED, lambda s: None)
         return DenseCorr3D(root)
     root = synthetic_root(0, 8, 6)
     generate_dataset(root, None, 8, 6, 0, lambda s: None)

@@ -159,7 +159,11 @@ def test_the_check_compares_both_maps_at_every_size(mug_inputs):
 
 
 def test_the_mix_skips_the_check(mug_inputs):
+    """Decided by what the inputs carry: a bench row's features may differ from the config's."""
     from demo2robot.features.config import FeatureConfig
     config, (ls, lt), _ = mug_inputs
-    mixed = config.model_copy(update={"features": FeatureConfig(kind="colour", geometric_weight=0.5)})
-    assert match_inputs(ls, lt, mixed).check is None
+    mix = FeatureConfig(kind="colour", geometric_weight=0.5)
+    a, b = (make_instance(CATEGORIES["mug"], i).color_mesh for i in (0, 1))
+    ms, mt = with_features(ls, a, mix), with_features(lt, b, mix)
+    assert ms.used.geometric_weight == 0.5
+    assert match_inputs(ms, mt, config).check is None

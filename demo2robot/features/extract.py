@@ -48,6 +48,8 @@ class FeaturesUsed(BaseModel):
     # the features' scale for the solver (FeatureConfig.fmap_norm, resolved): "vertex" fits scale each
     # mesh's eigenvalues by its largest too (matcher.fit_for)
     fmap_norm: str = "column"
+    # HKS/WKS's share beside learned features (FeatureConfig.geometric_weight; 0: learned only)
+    geometric_weight: float = 0.0
 
 
 @dataclass
@@ -185,7 +187,7 @@ def _resolve(config_json: str) -> Extractor:
     rc = config.render
     used = FeaturesUsed(kind=kind, backbone=name, refiner=ckpt.name if refiner is not None else None,
                         upsample=rc.upsample, views=rc.views, resolution=rc.resolution, warnings=warnings,
-                        fmap_norm=fmap_norm_of(config))
+                        fmap_norm=fmap_norm_of(config), geometric_weight=config.geometric_weight)
     log.info("features: backbone %s, %d views at %d px, %s upsampling, refiner %s, %s scale", name, rc.views,
              rc.resolution, rc.upsample, used.refiner or "none (lifted features used directly)",
              "per-vertex (the paper's)" if used.fmap_norm == "vertex" else "per-channel")

@@ -227,9 +227,10 @@ def match_inputs_at_sizes(
     # The products are small at the default 2000 vertices (unremeshed inputs with --p2p argmax pay).
     with threadpool_limits(limits=1, user_api="blas"):
         results = _fit_and_point_maps(src, tgt, config, sizes, opened, partial, timings, report)
-        # learned features alone: HKS/WKS features and the learned + HKS/WKS mix (never validated with it) skip it
+        # learned features alone, as the inputs carry them (a bench row's may differ from the config's):
+        # HKS/WKS features and the learned + HKS/WKS mix (never validated with it) skip it
         if (not config.geometric_check or any(partial) or src.used.kind in GEOMETRIC_KINDS
-                or config.features.geometric_weight > 0):
+                or src.used.geometric_weight > 0):
             return results
         return _geometric_check(src, tgt, config.model_copy(update={"fmap": asked}), sizes, opened, results,
                                 timings, report)
