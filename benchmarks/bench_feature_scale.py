@@ -81,9 +81,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--features", default="learned", choices=sorted(FEATURES))
     ap.add_argument("--variants", default=DEFAULT_VARIANTS, help="comma-separated NORM[:key=value...] specs")
-    ap.add_argument("--split", default="val", choices=["val", "val-held-out", "test"],
-                    help="val: the training set's validation instances, val-held-out: the held-out categories drawn "
-                         "at the training seed (choose on these two); test: the bench's suite, once")
+    ap.add_argument("--split", default="val", choices=["val", "val-held-out", "val-held-out-wide", "test"],
+                    help="val: the training set's validation instances, val-held-out(-wide): the held-out categories "
+                         "drawn at the training seed (and at seed 2; choose on these); test: the bench's suite, once")
     ap.add_argument("--categories", default=None, help="comma-separated subset")
     ap.add_argument("--with-geometric", action="store_true",
                     help="also an HKS/WKS row at the product's settings (the goal's peer in the same run)")
@@ -107,7 +107,7 @@ def main() -> None:
     t0 = time.perf_counter()
     result = run_dataset(args.split, dataset, methods, MatchConfig(vertices=None),
                          args.categories.split(",") if args.categories else None,
-                         split="val" if args.split == "val" else "test")  # val-held-out keeps its shapes in "test"
+                         split="val" if args.split == "val" else "test")  # the val-held-out splits keep their shapes in "test"
     rows = {name: {"auc": r.all.auc, "err": r.all.err, "held_out_auc": r.held_out.auc if r.held_out else None,
                    "pairs": sum(c.pairs for c in r.categories.values()),
                    "all_with_self": r.all_with_self.auc if r.all_with_self else None,

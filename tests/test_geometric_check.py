@@ -59,14 +59,14 @@ def test_a_tie_on_hks_wks_keeps_the_features_map():
 
 
 def test_the_learned_bound_is_strict():
-    # learned residuals 1 under the learned map, exactly 2 under HKS/WKS's; HKS/WKS fits its own map exactly
-    learned = (np.array([[1.0], [2.0], [0.0]]), np.zeros((2, 1)))
+    # learned residuals 1 under the learned map, exactly 4 under HKS/WKS's; HKS/WKS fits its own map exactly
+    learned = (np.array([[1.0], [2.0], [2.0]]), np.zeros((2, 1)))
     geometric = (np.array([[5.0], [0.0], [0.0]]), np.zeros((2, 1)))
     by_learned, by_geometric, mass = np.array([0, 0]), np.array([1, 2]), np.ones(2)
     outcome = check(learned, geometric, mass, by_learned, by_geometric)
-    assert (outcome.learned_under_learned, outcome.learned_under_geometric) == (1.0, 2.0)
-    assert geometric_check.LEARNED_SLACK == 2.0 and outcome.kept == "features"
-    assert check(learned, geometric, mass, by_learned, by_geometric, slack=2.0 + 1e-9).kept == "hks-wks"
+    assert (outcome.learned_under_learned, outcome.learned_under_geometric) == (1.0, 4.0)
+    assert geometric_check.LEARNED_SLACK == 4.0 and outcome.kept == "features"
+    assert check(learned, geometric, mass, by_learned, by_geometric, slack=4.0 + 1e-9).kept == "hks-wks"
 
 
 @pytest.fixture(scope="module")

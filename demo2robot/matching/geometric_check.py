@@ -16,8 +16,9 @@ from dataclasses import dataclass
 import numpy as np
 
 # the learned features' residual under the HKS/WKS map, below this many times the learned map's;
-# validation: 1.5 lost the held-out gain (0.886 vs 0.944), 2 and 3 gave the same choices
-LEARNED_SLACK = 2.0
+# validation: 1.5 lost the held-out gain (0.886 vs 0.944), 2, 3 and 4 gave the same choices on the
+# first held-out draw; on a second, fresh one (val-held-out-wide) 2 lost most of it (0.882, 4: 0.939)
+LEARNED_SLACK = 4.0
 
 
 def feature_residual(source: np.ndarray, target: np.ndarray, target_to_source: np.ndarray, mass: np.ndarray) -> float:

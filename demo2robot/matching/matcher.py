@@ -47,9 +47,10 @@ class MatchConfig(BaseModel):
     # off by default: see PARTIAL_DEFAULT in partial.py (what validation measured)
     partial: PartialConfig = PartialConfig(mode="off")
     # learned features: also fit HKS/WKS and keep its map where it explains both feature sets
-    # (geometric_check.py; validation All 0.860 -> 0.852, held-out categories 0.858 -> 0.944)
+    # (geometric_check.py; validation All 0.860 -> 0.852; held-out categories 0.858 -> 0.944, and
+    # 0.836 -> 0.939 on a second draw)
     geometric_check: bool = Field(True, description="learned features: a second map from HKS/WKS, kept where it "
-                                  "fits HKS/WKS better and the learned features less than 2x worse (full matching only)")
+                                  "fits HKS/WKS better and the learned features less than 4x worse (full matching only)")
 
     @field_validator("features", mode="before")
     @classmethod
