@@ -16,6 +16,7 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
 from demo2robot.cli_help import ReadableTyper
 from demo2robot.errors import InputError
+from demo2robot.matching.geometric_check import LEARNED_SLACK
 
 app = ReadableTyper(  # help that names values by metavar, not Python type (cli_help.py)
     add_completion=False,
@@ -132,7 +133,8 @@ ViewsOpt = Annotated[int, typer.Option("--views", metavar="N", help="rendered vi
 ResolutionOpt = Annotated[int, typer.Option("--resolution", metavar="PX", help="render size in pixels (384; 512 optional)")]
 GeometricCheckOpt = Annotated[bool, typer.Option(
     "--geometric-check/--no-geometric-check", help="learned features: also fit HKS/WKS and keep that map where it fits "
-                                                   "both feature sets better (catches whole-shape flips; see the README)")]
+                                                   f"HKS/WKS better and the learned features less than {LEARNED_SLACK:g}x worse "
+                                                   "(catches whole-shape flips; see the README)")]
 GeometricWeightOpt = Annotated[float, typer.Option(
     "--geometric-weight", metavar="W", help="learned features: share of the descriptor term given to HKS/WKS beside them "
                                           "(0: learned only)")]
@@ -222,8 +224,9 @@ def match(
         err.print(f"map written to {out} ({summary['vertices']['target_input']} target vertices) "
                   f"in {summary['timings']['total']:.1f} s")
         if result.check is not None:
-            err.print("geometric check: kept the " + ("HKS/WKS map (it fits both feature sets better than the learned "
-                                                      "map)" if result.check.kept == "hks-wks" else "learned map"))
+            err.print("geometric check: kept the " + ("HKS/WKS map (it fits HKS/WKS better than the learned map, and "
+                                                      f"the learned features less than {LEARNED_SLACK:g}x worse)"
+                                                      if result.check.kept == "hks-wks" else "learned map"))
         for kp in summary.get("keypoints", []):
             err.print(f"keypoint {kp['name']}: source vertex {kp['source_vertex']} -> target vertex {kp['target_vertex']} "
                       f"at {', '.join(f'{x:.4f}' for x in kp['target_point'])}")
