@@ -33,7 +33,7 @@ from demo2robot.evaluation.methods import BenchMethod, demo2robot_method
 from demo2robot.features.config import MIXED_GEOMETRIC_WEIGHT, FeatureConfig
 from demo2robot.matching.fmap import FmapConfig
 from demo2robot.matching.matcher import MatchConfig
-from splits import synthetic_split
+from splits import listed_as, synthetic_split
 
 DEFAULT_VARIANTS = ",".join(
     [f"column:m={m:g}" for m in (0.01, 0.1, 1, 10, 100)]
@@ -107,7 +107,7 @@ def main() -> None:
     t0 = time.perf_counter()
     result = run_dataset(args.split, dataset, methods, MatchConfig(vertices=None),
                          args.categories.split(",") if args.categories else None,
-                         split="val" if args.split == "val" else "test")  # the val-held-out splits keep their shapes in "test"
+                         split=listed_as(args.split))
     rows = {name: {"auc": r.all.auc, "err": r.all.err, "held_out_auc": r.held_out.auc if r.held_out else None,
                    "pairs": sum(c.pairs for c in r.categories.values()),
                    "all_with_self": r.all_with_self.auc if r.all_with_self else None,

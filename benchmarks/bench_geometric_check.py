@@ -39,7 +39,7 @@ from demo2robot.geometry.spectral import SpectralBasis
 from demo2robot.io.meshes import load_mesh
 from demo2robot.matching.geometric_check import LEARNED_SLACK, feature_residual
 from demo2robot.matching.matcher import MatchConfig, match_inputs
-from splits import synthetic_split
+from splits import listed_as, synthetic_split
 
 MARGINS = (1.0, 0.99, 0.95, 0.9, 0.85)
 SLACKS = (2.0, 4.0, 6.0, 10.0, float("inf"))
@@ -59,7 +59,7 @@ def pair_rows(split: str, categories: list[str] | None, say, self_pairs: bool = 
               pictures: Path | None = None) -> list[dict]:
     """One row per ordered pair; with `pictures`, the pair the check gained most on drawn both ways."""
     dataset = synthetic_split(split)
-    by_cat = dataset.categories("val" if split == "val" else "test")  # the val-held-out splits keep theirs in "test"
+    by_cat = dataset.categories(listed_as(split))
     if categories:
         by_cat = {c: by_cat[c] for c in categories}
     held = dataset.held_out()

@@ -10,6 +10,12 @@ VAL_HELD_OUT_INSTANCES = 5  # per held-out category: 20 ordered pairs without se
 WIDE_SEED, WIDE_INSTANCES = 2, 8
 
 
+def listed_as(split: str) -> str:
+    """The dataset's list that holds a split's shapes: the val-held-out draws hold out every category, so
+    all of theirs are in "test", as in the bench's suite."""
+    return "val" if split == "val" else "test"
+
+
 def synthetic_split(split: str) -> DenseCorr3D:
     """val: the training set's validation instances (generator seed 1, 4 per category, never trained
     on): choose settings here. val-held-out: the held-out categories (pear, eggplant, cucumber, never
