@@ -85,6 +85,46 @@ def test_a_touch_the_hand_hid_is_said_to_be_missing(tmp_path):
     assert any(a - 2 <= k <= b for a, b in warned), (k, summary["warnings"])
 
 
+def test_landmarks_on_an_object_do_not_make_it_the_hand(monkeypatch):
+    """MediaPipe once called a pink kettle a hand, in one frame before the hand came (the carrot demo at
+    seed 4). The colour learned there made the kettle the hand in every frame, touching from frame 0,
+    and `demo` exited 2 with nothing to fuse. The same false hand set on the bundled carrot demo's
+    largest object: `demo` must find the hands with the fixed box instead, say so, and keep the
+    contacts (measured 1.3 and 2.0 mm)."""
+    import cv2
+
+    import demo2robot.perception.hands as hands
+    from demo2robot.evaluation.perception import demo_contact_errors
+    from demo2robot.perception.demo import process_demo
+    from demo2robot.perception.frames import PerceptionConfig, analyse_frames
+    from demo2robot.perception.landmarks import HandLandmarks
+    path = RECORDINGS / "pull_out_carrot_demo.mcap"
+    rec, false_frame = read_recording(path), 5
+    objects = analyse_frames(rec, replace(PerceptionConfig(), hands="skin")).frames[false_frame].objects
+    _, labels, stats, centres = cv2.connectedComponentsWithStats(objects.astype(np.uint8))
+    i = 1 + int(np.argmax(stats[1:, 4]))
+    palm = 0.25 * min(stats[i, 2], stats[i, 3])
+    wrist = centres[i] + (0, palm)  # an open hand pointing up, inside the object's outline
+    tips = [wrist + (off * palm, -palm * (0.6 if f == 0 else 1.0) - palm * 0.25 * j)
+            for f, off in enumerate((-0.5, -0.25, 0.0, 0.25, 0.5)) for j in range(1, 5)]
+    false_hand = HandLandmarks(np.array([wrist] + tips), 0.54)
+    assert labels[tuple(np.round(false_hand.uv[:, ::-1]).astype(int).T)].tolist().count(i) == 21
+
+    class OneFalseHand:
+        name, k = "fake", 0
+
+        def detect(self, color):
+            self.k += 1
+            return [false_hand] if self.k - 1 == false_frame else []
+
+    monkeypatch.setattr(hands, "load_mediapipe", lambda: (OneFalseHand(), ""))
+    demo = process_demo(rec, PerceptionConfig())
+    assert demo.hands_backend == "skin-box" and demo.report.landmark_frames == 1
+    assert "were the landmarks on an object?" in demo.report.warnings[0]
+    errors = demo_contact_errors(rec, read_ground_truth(path), demo)
+    assert len(demo.contacts) == 2 and max(errors) < 0.01, errors
+
+
 def _visible_finger(centre, axis, radius, rng, noise=0.0005):
     """Camera-frame points of a capsule finger (tip sphere at `centre`, shaft along `axis`) that face the
     camera at the origin: a convex surface sees itself nowhere else."""

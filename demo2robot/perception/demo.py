@@ -56,12 +56,14 @@ class Demo:
     report: PerceptionReport | None = None
 
 
-def _fusion_frames(analysis: list[FrameAnalysis], first_event: int, min_hand_px: int) -> int:
+def _first_hand_frame(analysis: SceneAnalysis, min_hand_px: int) -> int:
+    return next((k for k, a in enumerate(analysis) if a.hand.sum() >= min_hand_px), len(analysis))
+
+
+def _fusion_frames(analysis: SceneAnalysis, first_event: int, min_hand_px: int) -> int:
     """Frames before the hand first appears (or, if it is there from the start, before the first touch)."""
-    for k, a in enumerate(analysis):
-        if a.hand.sum() >= min_hand_px:
-            return k if k >= 3 else first_event
-    return len(analysis)
+    k = _first_hand_frame(analysis, min_hand_px)
+    return k if k >= 3 else first_event
 
 
 def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), progress=None) -> Demo:
@@ -69,23 +71,48 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
     analysis = analyse_frames(rec, config, lambda k, n: say("segmenting", k, n))
     hand_frames = sum(int(a.hand.any()) for a in analysis)
     if hand_frames == 0:
-        raise InputError(rec.path, _no_hand_message(rec, analysis))
-    poses, frame_name = camera_poses(rec, analysis, config)
-    say("odometry", 1, 1)
+        raise InputError(rec.path, _no_hand_message(rec, analysis, config.hands))
+    try:
+        return _demo_from(rec, analysis, config, say, hand_frames)
+    except InputError as exc:
+        if exc.path is not None and _colour_without_landmarks_from_start(analysis, config):
+            return _retry_with_box(rec, config, progress, analysis.hands.landmark_frames, exc.problem)
+        raise
 
+
+def _min_hand_px(config: PerceptionConfig, analysis: SceneAnalysis) -> int:
+    """Hand pixels that make a frame one the hand is in (not a few stray skin-coloured ones)."""
+    return scaled(config.contact, analysis.pixel_scale).min_pixels * 20
+
+
+def _colour_without_landmarks_from_start(analysis: SceneAnalysis, config: PerceptionConfig) -> bool:
+    """Whether the colour learned from the landmarks sees a hand within the first 3 frames where the
+    landmark model found none: the colour may then be an object's. A hand truly in view from the start
+    that MediaPipe can see gets landmarks there, and keeps its colour."""
+    if config.hands != "auto" or analysis.hands.classifier is None:
+        return False
+    first = _first_hand_frame(analysis, _min_hand_px(config, analysis))
+    return first < 3 and not any(len(a.fingertips) for a in analysis.frames[: first + 3])
+
+
+def _demo_from(rec: Recording, analysis: SceneAnalysis, config: PerceptionConfig, say, hand_frames: int) -> Demo:
     intr = rec.intrinsics
     ccfg = scaled(config.contact, analysis.pixel_scale)
     regions = [_touch_region(a, f.depth, ccfg) for f, a in zip(rec.frames, analysis)]
     touching = [touching_pixels(f.depth, r, _candidates(a, r, ccfg), ccfg) for f, a, r in zip(rec.frames, analysis, regions)]
     spans = events([len(t) for t in touching], ccfg)
     if not spans:
+        poses, _ = camera_poses(rec, analysis, config)
         hidden = "; ".join(f"it stayed within {NEAR * 100:.0f} cm of an object in frames {a}-{b}, a touch hidden "
                            "behind the hand?" for a, b in _unseen_dwells(rec, analysis, poses, []))
         raise InputError(rec.path, "no hand-object contact found (the hand never touches an object on the table "
                                    f"where the camera sees it{'; ' + hidden if hidden else ''})")
-    n_fuse = _fusion_frames(analysis, spans[0][0], ccfg.min_pixels * 20)
+    n_fuse = _fusion_frames(analysis, spans[0][0], _min_hand_px(config, analysis))
     if n_fuse < 3:
         raise InputError(rec.path, f"only {n_fuse} frames before the hand touches the object: too few to fuse a template")
+    # the poses after the checks above (only the no-contact message needs them): odometry is slow
+    poses, frame_name = camera_poses(rec, analysis, config)
+    say("odometry", 1, 1)
     verdicts: list[RegionVerdict] = []
     static = analysis.motion is not None and analysis.motion.static
     objects = fuse_objects(rec, analysis.frames[:n_fuse], poses[:n_fuse], config, static, verdicts)
@@ -165,6 +192,28 @@ def process_demo(rec: Recording, config: PerceptionConfig = PerceptionConfig(), 
                            + unseen_touch_warnings(rec, analysis, poses, spans))
     return Demo(str(rec.path), frame_name, templates, contacts, poses, rec.frames[0].color.copy(),
                 hand_frames, n_fuse, analysis.hands.backend, report)
+
+
+def _retry_with_box(rec: Recording, config: PerceptionConfig, progress, landmark_frames: int, problem: str) -> Demo:
+    """The demo again with the fixed colour box for hands, after the colour learned from the landmarks
+    saw a hand from the first frames on, where the landmarks saw none, and the demo failed. Landmarks
+    set on an object (MediaPipe once called a pink kettle a hand, in one frame before the hand came)
+    teach that object's colour, which then makes the object a hand in every frame: touching its
+    neighbours from the start, or cut out of the objects to fuse. The box learns nothing from the
+    landmarks. Tried only after such a failure, so it never changes a demo that works."""
+    learned = (f"the skin colour learned from the hand landmarks of {landmark_frames} "
+               f"frame{'s' if landmark_frames != 1 else ''} saw a hand from the first frames on, where the "
+               "landmarks saw none")
+    try:
+        demo = process_demo(rec, replace(config, hands="skin"), progress)
+    except InputError as exc:
+        raise InputError(rec.path, f"{problem} ({learned}: were they on an object? With the fixed colour box "
+                                   f"instead: {exc.problem})") from None
+    demo.report.landmark_frames = landmark_frames
+    demo.report.warnings.insert(0, (
+        f"{learned}, and the demo failed ({problem}): were the landmarks on an object? Hands were found by "
+        "the fixed colour box instead (tuned on the simulator's light): check the template and the contacts"))
+    return demo
 
 
 def moved_away(template: Mesh, rec: Recording, background: np.ndarray, start: int, margin: float = 0.012,
@@ -314,11 +363,13 @@ def _candidates(a: FrameAnalysis, region: np.ndarray, config) -> np.ndarray:
     return a.above & ~cv2.dilate(rest.astype(np.uint8), k).astype(bool)
 
 
-def _no_hand_message(rec: Recording, analysis: SceneAnalysis) -> str:
+def _no_hand_message(rec: Recording, analysis: SceneAnalysis, requested: str) -> str:
     role = rec.metadata.extra.get("role", "")
     if role == "target":
         return "no hand in any frame, and the recording's metadata says it is a target scan (use `scan` for it)"
     h = analysis.hands
+    if h.backend == "skin-box" and requested == "skin":
+        return "no hand found in any frame by the fixed skin-colour box (is a hand in view?)"
     if h.backend == "skin-box":
         return ("no hand found in any frame (hand landmarks were unavailable and the fixed skin-colour box "
                 "found nothing: is a hand in view? is mediapipe installed?)")
