@@ -9,6 +9,7 @@ pairs end above 0.3 (arms taken for legs, head for tail) and how many maps are m
 
     .venv/bin/python benchmarks/bench_untextured.py --seed 100            # validation (choose here)
     .venv/bin/python benchmarks/bench_untextured.py --seed 0 --variants default,untextured-fit,pyfm  # test, once
+    .venv/bin/python benchmarks/bench_untextured.py --seed 100 --target-winding reversed|mixed  # targets wound wrong
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +27,7 @@ from demo2robot.evaluation.metrics import geodesic_errors
 from demo2robot.evaluation.methods import pyfm_method
 from demo2robot.evaluation.pairs import ground_truth_rows, read_pairs
 from demo2robot.features.config import FeatureConfig
+from demo2robot.geometry.mesh import Mesh
 from demo2robot.io.meshes import load_mesh
 from demo2robot.matching.local_quality import orientation_kept
 from demo2robot.matching.matcher import MatchConfig, match_inputs, prepare_input, untextured_fit, with_features
@@ -56,12 +59,28 @@ def variants() -> dict[str, tuple[MatchConfig, FeatureConfig | None]]:
     return table
 
 
+def rewound(mesh: Mesh, winding: str) -> Mesh:
+    """`mesh` with its faces wound inward ("reversed") or 40 % of them, drawn from the vertex count
+    ("mixed"); "as-is" returns it unchanged."""
+    if winding == "as-is":
+        return mesh
+    flip = np.ones(mesh.n_faces, bool)
+    if winding == "mixed":
+        flip = np.random.default_rng(mesh.n_vertices).random(mesh.n_faces) < 0.4
+    faces = mesh.faces.copy()
+    faces[flip] = faces[flip][:, [0, 2, 1]]
+    return replace(mesh, faces=faces)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=100, help="100: validation; 0: test (score once)")
     ap.add_argument("--pairs-per-category", type=int, default=6)
     ap.add_argument("--variants", default=None, help="comma-separated (default: all)")
     ap.add_argument("--root", type=Path, default=None, help="where the set is written (default outputs/datasets/...)")
+    ap.add_argument("--target-winding", choices=("as-is", "reversed", "mixed"), default="as-is",
+                    help="wind each target's faces inward, or 40 %% of them (seeded), before matching: meshes "
+                         "from other tools come so, and the orientation term reads the winding")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     table = variants()
@@ -75,16 +94,18 @@ def main() -> None:
         write_articulated_pairs(root, args.seed, args.pairs_per_category)
     specs = read_pairs(pairs_file)
 
-    meshes, inputs = {}, {}
+    meshes, given, inputs = {}, {}, {}  # as in the file; as the matcher is given it
+    targets = {s.target for s in specs}
 
     def prepared(path: Path, name: str):
         config, fc = table[name]
         if path not in meshes:
             meshes[path] = load_mesh(path)
-            inputs[path, "base"] = prepare_input(meshes[path], MatchConfig(features=FeatureConfig(kind="geometric")))
+            given[path] = rewound(meshes[path], args.target_winding) if path in targets else meshes[path]
+            inputs[path, "base"] = prepare_input(given[path], MatchConfig(features=FeatureConfig(kind="geometric")))
         key = (path, (fc or config.features).model_dump_json())
         if key not in inputs:
-            inputs[key] = with_features(inputs[path, "base"], meshes[path], fc or config.features)
+            inputs[key] = with_features(inputs[path, "base"], given[path], fc or config.features)
         return inputs[key]
 
     errors: dict[str, dict[str, list[float]]] = {n: {} for n in names}
@@ -99,9 +120,9 @@ def main() -> None:
             else:
                 t2s = match_inputs(src, tgt, table[name][0]).target_to_source
             seconds[name] += time.perf_counter() - t0
-            mirrored[name] += orientation_kept(src.prepared.input.vertices, src.prepared.input.faces,
-                                               tgt.prepared.input.faces, t2s) < 0.5
+            # the files' own winding, the truth's, whatever the matcher was given
             source = meshes[spec.source]
+            mirrored[name] += orientation_kept(source.vertices, source.faces, meshes[spec.target].faces, t2s) < 0.5
             s_rows, t_rows = ground_truth_rows(spec, source.n_vertices, meshes[spec.target].n_vertices)
             keep = np.linspace(0, len(s_rows) - 1, 1000).astype(int)
             err = float(np.mean(geodesic_errors(source.vertices, source.faces, t2s[t_rows[keep]], s_rows[keep])))

@@ -1,8 +1,8 @@
 """From a loaded mesh to the matcher's working mesh, with maps back to the input.
 
-normalise -> clean -> merge close vertices -> isotropic remesh -> sample colours, keeping for
-every remeshed vertex its closest point on the input surface and for every input vertex its
-nearest remeshed vertex, so maps and colours computed on the remesh lift back to the file's
+normalise -> clean -> merge close vertices -> isotropic remesh -> orient faces -> sample colours,
+keeping for every remeshed vertex its closest point on the input surface and for every input vertex
+its nearest remeshed vertex, so maps and colours computed on the remesh lift back to the file's
 vertices.
 """
 
@@ -14,6 +14,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from demo2robot.geometry.mesh import Mesh, Similarity, clean, normalise
+from demo2robot.geometry.orientation import orient_faces
 from demo2robot.geometry.remesh import merge_close_vertices, remesh_to_budget
 from demo2robot.geometry.surface import SurfacePoints, closest_points
 
@@ -42,6 +43,9 @@ def prepare_mesh(mesh: Mesh, target_vertices: int | None = 2000, merge_fraction:
             v, f = merge_close_vertices(work.vertices, work.faces, merge_fraction)
             work = clean(Mesh(v, f, name=mesh.name))
         work = remesh_to_budget(work, target_vertices, fast=fast_remesh)
+    # after the remesh, which keeps an input's inward or mixed winding (and adds a few odd faces of
+    # its own on fused scans): the orientation term and the refiner's normals read it
+    work = orient_faces(work)
     on_input = closest_points(normalised.vertices, normalised.faces, work.vertices)
     colors = normalised.sample_colors(on_input.face_ids, on_input.bary)
     work = replace(work, vertex_colors=colors, texture=None, name=mesh.name)
