@@ -223,6 +223,9 @@ def match(
     else:
         err.print(f"map written to {out} ({summary['vertices']['target_input']} target vertices) "
                   f"in {summary['timings']['total']:.1f} s")
+        for side, n in summary["faces_rewound"].items():
+            if n:
+                err.print(f"{side}: {n} faces of the remesh were wound against the rest or inward: reversed")
         if result.check is not None:
             err.print("geometric check: kept the " + ("HKS/WKS map (it fits HKS/WKS better than the learned map, and "
                                                       f"the learned features less than {LEARNED_SLACK:g}x worse)"
@@ -248,6 +251,8 @@ def _match_summary(result, src_mesh, tgt_mesh, load_time: float, **extra_times: 
             "source_remeshed": result.source.mesh.n_vertices,
             "target_remeshed": result.target.mesh.n_vertices,
         },
+        # faces of each remesh wound against the rest or inward, reversed (geometry/orientation.py)
+        "faces_rewound": {"source": result.source.faces_rewound, "target": result.target.faces_rewound},
     }
 
 

@@ -44,6 +44,21 @@ def test_match_contract_json_and_map_file(pair, tmp_path):
     assert len(np.unique(t2s)) > 100  # a real map, not a collapse onto a few vertices
 
 
+def test_match_says_how_many_faces_it_rewound(pair, tmp_path):
+    """A target wound inward (as meshes from other tools come) is turned outward, and the JSON says so."""
+    from dataclasses import replace
+
+    from demo2robot.io.meshes import load_mesh
+    a, b = pair
+    target = load_mesh(b)
+    inward = save_mesh(replace(target, faces=target.faces[:, ::-1].copy()), tmp_path / "inward.off")
+    proc = run_cli("match", a, inward, "--out", tmp_path / "m.npz", "--vertices", 400, "--json", "--features", "geometric")
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary["faces_rewound"]["source"] == 0
+    assert summary["faces_rewound"]["target"] > 0.9 * 2 * summary["vertices"]["target_remeshed"]  # all of a sphere's
+
+
 def test_match_takes_the_orientation_term(pair, tmp_path):
     a, b = pair
     proc = run_cli("match", a, b, "--out", tmp_path / "m.npz", "--vertices", 300, "--features", "geometric",

@@ -27,6 +27,7 @@ class PreparedMesh:
     on_input: SurfacePoints  # closest point on the normalised input surface of each remeshed vertex
     input_vertex: np.ndarray  # (n_remeshed,) nearest input vertex of each remeshed vertex
     from_input: np.ndarray  # (n_input,) nearest remeshed vertex of each input vertex
+    faces_rewound: int = 0  # faces of the remesh reversed by orient_faces (inward or odd ones)
 
     def lift_to_input(self, values_on_remesh: np.ndarray) -> np.ndarray:
         """Per-vertex values on the remesh -> per-vertex values on the input mesh."""
@@ -45,10 +46,12 @@ def prepare_mesh(mesh: Mesh, target_vertices: int | None = 2000, merge_fraction:
         work = remesh_to_budget(work, target_vertices, fast=fast_remesh)
     # after the remesh, which keeps an input's inward or mixed winding (and adds a few odd faces of
     # its own on fused scans): the orientation term and the refiner's normals read it
-    work = orient_faces(work)
+    oriented = orient_faces(work)
+    rewound = int((oriented.faces != work.faces).any(axis=1).sum())
+    work = oriented
     on_input = closest_points(normalised.vertices, normalised.faces, work.vertices)
     colors = normalised.sample_colors(on_input.face_ids, on_input.bary)
     work = replace(work, vertex_colors=colors, texture=None, name=mesh.name)
     input_vertex = cKDTree(normalised.vertices).query(work.vertices)[1].astype(np.int64)
     from_input = closest_points(work.vertices, work.faces, normalised.vertices).nearest_corner(work.faces)
-    return PreparedMesh(mesh, transform, work, on_input, input_vertex, from_input)
+    return PreparedMesh(mesh, transform, work, on_input, input_vertex, from_input, rewound)
