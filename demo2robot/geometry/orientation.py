@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
+from demo2robot.geometry.holes import boundary_edges
 from demo2robot.geometry.mesh import Mesh, Texture, face_areas
 
 # enclosed volume / area^1.5 under which a surface with holes has no clear inside (a sphere: 0.094);
@@ -26,40 +27,30 @@ FLAT = 0.01
 OPEN = 0.5
 
 
-def _half_edges(faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
-
-
 def enclosure(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, float]:
-    """(signed volume, sum of squared hole lengths) of consistently wound faces. Each hole (a loop of
-    the half-edges no opposite half-edge cancels) is capped by a fan to its own mean point, so the
-    faces and caps close up and the volume is the one they enclose, whatever it is measured from."""
+    """(signed volume, sum of squared hole lengths) of consistently wound faces. Each hole (a connected
+    set of boundary edges) is capped by a fan to its own mean point, so the faces and caps close up
+    and the volume is the one they enclose, whatever it is measured from."""
     if len(faces) == 0:
         return 0.0, 0.0
-    n = len(vertices)
-    a, b = _half_edges(faces)
-    keys, count = np.unique(a.astype(np.int64) * n + b, return_counts=True)
-    rev = (keys % n) * n + keys // n
-    pos = np.minimum(np.searchsorted(keys, rev), len(keys) - 1)
-    excess = count - np.where(keys[pos] == rev, count[pos], 0)
-    hole = excess > 0
-    ea, eb, k = keys[hole] // n, keys[hole] % n, excess[hole]
     tri = vertices[faces]
     volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()
-    holes_sq = 0.0
-    if len(ea):
-        _, loop = connected_components(sp.coo_matrix((np.ones(len(ea)), (ea, eb)), shape=(n, n)), directed=False)
-        loop_of = loop[ea]
-        ends = np.r_[ea, eb]
-        loops, idx = np.unique(loop[ends], return_inverse=True)
-        apex = np.stack([np.bincount(idx, vertices[ends][:, d], len(loops)) for d in range(3)], axis=1)
-        apex /= np.bincount(idx, minlength=len(loops))[:, None]
-        apex_of = apex[np.searchsorted(loops, loop_of)]
-        # the cap triangle (b, a, apex) runs each hole half-edge back: it closes the surface there
-        volume += (k * np.einsum("ij,ij->i", vertices[eb], np.cross(vertices[ea], apex_of))).sum()
-        length = k * np.linalg.norm(vertices[ea] - vertices[eb], axis=1)
-        holes_sq = float((np.bincount(np.searchsorted(loops, loop_of), length, len(loops)) ** 2).sum())
-    return float(volume / 6.0), holes_sq
+    rim = boundary_edges(faces)
+    if not len(rim):
+        return float(volume / 6.0), 0.0
+    n = len(vertices)
+    _, hole = connected_components(sp.coo_matrix((np.ones(len(rim)), (rim[:, 0], rim[:, 1])), shape=(n, n)),
+                                   directed=False)
+    holes, of_edge = np.unique(hole[rim[:, 0]], return_inverse=True)
+    ends = np.r_[rim[:, 0], rim[:, 1]]
+    count = np.bincount(np.r_[of_edge, of_edge], minlength=len(holes))
+    apex = np.stack([np.bincount(np.r_[of_edge, of_edge], vertices[ends][:, d], len(holes)) for d in range(3)], axis=1)
+    apex = (apex / count[:, None])[of_edge]
+    a, b = vertices[rim[:, 0]], vertices[rim[:, 1]]
+    # the cap triangle (b, a, apex) runs each boundary edge back: it closes the surface there
+    volume += np.einsum("ij,ij->i", b, np.cross(a, apex)).sum()
+    length = np.bincount(of_edge, np.linalg.norm(a - b, axis=1), len(holes))
+    return float(volume / 6.0), float((length ** 2).sum())
 
 
 def face_flips(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -72,7 +63,7 @@ def face_flips(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     n = len(faces)
     if n == 0:
         return np.zeros(0, bool)
-    a, b = _half_edges(faces)
+    a, b = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)  # each face's three half-edges
     face_of = np.repeat(np.arange(n), 3)
     lo, hi = np.minimum(a, b), np.maximum(a, b)
     order = np.lexsort((hi, lo))
