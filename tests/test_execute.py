@@ -565,6 +565,31 @@ def test_the_stage_cache_misses_on_any_change_of_input_settings_or_code(tmp_path
     assert stage_cache.cached_stage("demo", [rec], "cfg", compute)[1] is False
 
 
+def test_the_code_hash_reads_sources_not_the_bytecode_beside_them(tmp_path, monkeypatch):
+    """A module imported for the first time writes its .pyc: the next process must find the entry."""
+    import hashlib
+
+    from demo2robot.recipes import stage_cache
+
+    def digest(folder):
+        h = hashlib.sha256()
+        stage_cache._hash_path(h, folder)
+        return h.hexdigest()
+    pkg = tmp_path / "matching"
+    pkg.mkdir()
+    (pkg / "fmap.py").write_text("x = 1\n")
+    before = digest(pkg)
+    (pkg / "__pycache__").mkdir()
+    (pkg / "__pycache__" / "fmap.cpython-311.pyc").write_bytes(b"bytecode")
+    (pkg / "stray.pyc").write_bytes(b"bytecode")
+    assert digest(pkg) == before
+    (pkg / "fmap.py").write_text("x = 2\n")
+    assert digest(pkg) != before
+    (pkg / "fmap.py").write_text("x = 1\n")
+    (pkg / "weights.pt").write_bytes(b"checkpoint")  # data files beside the code still count
+    assert digest(pkg) != before
+
+
 def test_a_stage_computed_by_two_at_once_is_computed_once(tmp_path, monkeypatch):
     """Parallel bench trials on one demo: the second waits for the first's entry (the lock is a
     flock per open file, so two threads contend as two processes do)."""

@@ -30,8 +30,15 @@ STAGE_CODE = {
 }
 
 
+def _compiled(p: Path) -> bool:
+    # bytecode appears as modules are first imported (unless PYTHONDONTWRITEBYTECODE), so hashing it
+    # made the next process's key differ from the one that wrote the entry
+    return p.suffix == ".pyc" or "__pycache__" in p.parts
+
+
 def _hash_path(h, path: Path) -> None:
-    files = sorted(p for p in path.rglob("*") if p.is_file()) if path.is_dir() else [path]
+    files = (sorted(p for p in path.rglob("*") if p.is_file() and not _compiled(p.relative_to(path)))
+             if path.is_dir() else [path])
     for f in files:
         h.update(str(f.relative_to(path) if path.is_dir() else f.name).encode())
         with open(f, "rb") as fh:
