@@ -15,8 +15,11 @@ orientation-preserving term (match.orientation, issue 15 item 6), and `--fmap-no
 each feature scale (match.fmap_norm, issue 15 item 2). `--radius 0.005,0.01` moves each keypoint
 with each patch radius (match.transfer_radius) on the same maps, `--max-spread 0.1,1e9` with each
 bound on the ZoomOut votes' spread (match.max_vote_spread; 1 or more: off, the gate before it), and
-`--descriptor-rank 0.1,0 --descriptor-ratio 0.75` with each bound on the HKS + WKS rank of a map the
-agreement gate shuts out (match.max_descriptor_rank, descriptor_ratio; 0: off, the gate before it).
+`--descriptor-rank 0.1,0 --descriptor-ratio 0.75` with each bound on the HKS + WKS rank of a map that
+takes a keypoint by it (match.max_descriptor_rank, descriptor_ratio; 0: off, the gate before it),
+`--descriptor-switch shut_out,any` with each set of maps that may (match.descriptor_switch: the ones the
+agreement gate shuts out, or any stable one), and `--descriptor-veto 20,0` with each bound on the rank
+of a map that takes it by distortion (match.descriptor_veto; 0: off).
 
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only "R,A;1,0.25"  # score
@@ -87,14 +90,16 @@ def _step_hits(recipe, task: str, trial: int, demo, scan, target: Path, gates) -
 
 # a gate: one value per field, None for the recipe's own
 GATE_FIELDS = ("switch_ratio", "min_agreement", "transfer_radius", "max_vote_spread", "max_descriptor_rank",
-               "descriptor_ratio")
+               "descriptor_ratio", "descriptor_switch", "descriptor_veto")
 
 
 def gate_key(ratio: float, agreement: float, radius: float | None, spread: float | None = None,
-             rank: float | None = None, rank_ratio: float | None = None) -> str:
+             rank: float | None = None, rank_ratio: float | None = None, switch: str | None = None,
+             veto: float | None = None) -> str:
     return (f"{ratio:g},{agreement:g}" + ("" if radius is None else f",{radius:g}")
             + ("" if spread is None else f" spread {spread:g}")
-            + ("" if rank is None else f" rank {rank:g}") + ("" if rank_ratio is None else f" x{rank_ratio:g}"))
+            + ("" if rank is None else f" rank {rank:g}") + ("" if rank_ratio is None else f" x{rank_ratio:g}")
+            + ("" if switch is None else f" {switch}") + ("" if veto is None else f" veto {veto:g}"))
 
 
 def report(rows: list[dict], title: str, seconds: float) -> None:
@@ -103,7 +108,7 @@ def report(rows: list[dict], title: str, seconds: float) -> None:
     print(f"{title}: {n} keypoints, {seconds:.0f} s")
     for g, hits in sorted(scores.items(), key=lambda kv: -kv[1]):
         print(f"switch_ratio,min_agreement[,transfer_radius][ spread max_vote_spread][ rank max_descriptor_rank]"
-              f"[ xdescriptor_ratio] {g:20s} {hits:3d}/{n} = "
+              f"[ xdescriptor_ratio][ descriptor_switch][ veto descriptor_veto] {g:20s} {hits:3d}/{n} = "
               f"{100 * hits / n:.1f} %")
     by_task = {}
     shipped = MatchOptions()
@@ -133,6 +138,10 @@ def main() -> None:
                     "default: the recipe's)")
     ap.add_argument("--descriptor-ratio", default=None, help="its rank against the primary's, comma list "
                     "(match.descriptor_ratio; default: the recipe's)")
+    ap.add_argument("--descriptor-switch", default=None, help="maps that may take a keypoint by descriptor rank, "
+                    "comma list of shut_out|any (match.descriptor_switch; default: the recipe's)")
+    ap.add_argument("--descriptor-veto", default=None, help="bounds on the rank of a map that takes a keypoint by "
+                    "distortion, against the primary's, comma list (match.descriptor_veto; 0: off)")
     ap.add_argument("--remesh", default="paper", help="remeshing searches to match with, comma list (paper: the "
                     "recipes' default; fast)")
     ap.add_argument("--orientation", default="0", help="orientation-term weights to match with, comma list")
@@ -152,8 +161,13 @@ def main() -> None:
     spreads = [float(s) for s in args.max_spread.split(",")] if args.max_spread else [None]
     ranks = [float(r) for r in args.descriptor_rank.split(",")] if args.descriptor_rank else [None]
     rank_ratios = [float(r) for r in args.descriptor_ratio.split(",")] if args.descriptor_ratio else [None]
+    switches = args.descriptor_switch.split(",") if args.descriptor_switch else [None]
+    if any(s not in (None, "shut_out", "any") for s in switches):
+        ap.error(f"--descriptor-switch takes shut_out and any (got {args.descriptor_switch!r})")
+    vetoes = [float(v) for v in args.descriptor_veto.split(",")] if args.descriptor_veto else [None]
     gates = [(ratio, agreement, *rest)
-             for (ratio, agreement), *rest in itertools.product(pairs, radii, spreads, ranks, rank_ratios)]
+             for (ratio, agreement), *rest in itertools.product(pairs, radii, spreads, ranks, rank_ratios, switches,
+                                                                 vetoes)]
     tasks = args.tasks.split(",")
     rows, t0 = [], time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="demo2robot-gate-") as tmp, Progress(transient=True) as bar:

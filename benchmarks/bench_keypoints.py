@@ -71,7 +71,9 @@ def transfers(recipe, demo, scan, rng, jitter: float) -> list[dict]:
                     "by_rule": {rule: v[voted[choose_map(choice.distortion, rule[0], choice.agreement, rule[1],
                                                                 unstable, choice.descriptor_rank,
                                                                 recipe.match.max_descriptor_rank,
-                                                                recipe.match.descriptor_ratio)]].tolist()
+                                                                recipe.match.descriptor_ratio,
+                                                                recipe.match.descriptor_switch == "any",
+                                                                recipe.match.descriptor_veto)]].tolist()
                                 for rule in RULES}})
     return out
 

@@ -183,6 +183,28 @@ def test_vote_spread_is_the_farthest_vote_from_the_medoid_over_the_size():
     assert vote_spread(v, np.array([a, a, b])) == pytest.approx(np.linalg.norm(v[a] - v[b]) / size)
 
 
+def test_descriptor_ranks_move_a_keypoint_between_agreeing_maps_both_ways():
+    """The seed-200 validation cases: an agreeing alternative whose image is where the keypoint's
+    descriptor is (a pen's tip) takes it with rank_any; a less distorted one whose image looks nothing like
+    it (a kettle's body for its handle) does not take it by distortion under rank_veto."""
+    from demo2robot.matching.local_quality import choose_map
+    agree = {"auto": 1.0, "geometric": 0.62}
+    tip = dict(distortion={"auto": 0.157, "geometric": 0.178}, switch_ratio=0.9, agreement=agree,
+               min_agreement=0.25, rank={"auto": 0.1785, "geometric": 0.0027}, max_rank=0.1, rank_ratio=0.75)
+    assert choose_map(**tip) == "auto"  # the gate lets it through, so the shut-out rule never looks
+    assert choose_map(**tip, rank_any=True) == "geometric"
+    assert choose_map(**{**tip, "rank": {"auto": 0.003, "geometric": 0.0027}}, rank_any=True) == "auto"  # ratio
+    body = dict(distortion={"auto": 0.181, "geometric": 0.162}, switch_ratio=0.9, agreement=agree,
+                min_agreement=0.25, rank={"auto": 0.0093, "geometric": 0.8601}, max_rank=0.1, rank_ratio=0.75)
+    assert choose_map(**body) == "geometric"
+    assert choose_map(**body, rank_veto=20.0) == "auto"
+    assert choose_map(**{**body, "rank": {"auto": 0.0093, "geometric": 0.15}}, rank_veto=20.0) == "geometric"
+    assert choose_map(**{**body, "rank": {"auto": 0.0093, "geometric": np.nan}}, rank_veto=20.0) == "geometric"
+    # the veto also holds where an unstable primary hands the keypoint on
+    assert choose_map(**body, unstable={"auto"}, rank_veto=20.0) == "auto"
+    assert choose_map(**{**body, "distortion": {"auto": 0.1, "geometric": 0.3}}, unstable={"auto"}) == "geometric"
+
+
 def test_an_unstable_primary_yields_the_keypoint_to_a_stable_alternative():
     from demo2robot.matching.local_quality import choose_map
     distortion, agreement = {"auto": 0.1, "geometric": 0.3}, {"auto": 1.0, "geometric": 0.3}

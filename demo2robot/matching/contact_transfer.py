@@ -101,7 +101,8 @@ def transfer_contact(maps: dict[str, CandidateMap], template: Mesh, target: Mesh
                                          int(r.target.from_input[images[kind]]))
     unstable = {kind for kind, s in spread.items() if s > options.max_vote_spread}
     kind = choose_map(distortion, options.switch_ratio, agreement, options.min_agreement, unstable, rank,
-                      options.max_descriptor_rank, options.descriptor_ratio)
+                      options.max_descriptor_rank, options.descriptor_ratio, options.descriptor_switch == "any",
+                      options.descriptor_veto)
     return KeypointTransfer(images[kind], kind, distortion, agreement, spread, rank)
 
 

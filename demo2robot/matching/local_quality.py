@@ -69,7 +69,8 @@ def orientation_kept(source_vertices: np.ndarray, source_faces: np.ndarray, targ
 
 def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreement: dict[str, float] | None = None,
                min_agreement: float = 0.0, unstable: frozenset[str] | set[str] = frozenset(),
-               rank: dict[str, float] | None = None, max_rank: float = 0.0, rank_ratio: float = 0.0) -> str:
+               rank: dict[str, float] | None = None, max_rank: float = 0.0, rank_ratio: float = 0.0,
+               rank_any: bool = False, rank_veto: float = 0.0) -> str:
     """The first (primary) key of `distortion`, unless another one, agreeing with the primary on at least
     `min_agreement` of the shape, has a value below switch_ratio times the primary's (the lowest such).
     switch_ratio 1: the least distorted map outright; 0: never switch.
@@ -84,24 +85,34 @@ def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreemen
     agreement gate shuts out takes the keypoint where its rank is at most `max_rank` and below
     `rank_ratio` times the primary's (the lowest such; max_rank 0, or a map without a rank: off; a NaN
     rank never wins, and a primary ranked 0 keeps the keypoint). This comes first: it is the one measure
-    here that can tell two different global solutions apart."""
+    here that can tell two different global solutions apart. `rank_any`: any stable alternative may take
+    it so, whether or not it agrees with the primary. `rank_veto` (0: off): an alternative whose image
+    ranks more than this times the primary's never takes the keypoint on its distortion."""
     primary = next(iter(distortion))
     if switch_ratio <= 0:
         return primary
-    if rank is not None and max_rank > 0 and agreement is not None and all(k in rank for k in distortion):
-        shut_out = [k for k in distortion if k != primary and k not in unstable and np.isfinite(distortion[k])
-                    and agreement[k] < min_agreement and rank[k] <= max_rank and rank[k] < rank_ratio * rank[primary]]
-        if shut_out:
-            return min(shut_out, key=rank.get)
+    ranked = rank is not None and agreement is not None and all(k in rank for k in distortion)
+    if ranked and max_rank > 0:
+        alike = [k for k in distortion if k != primary and k not in unstable and np.isfinite(distortion[k])
+                 and (rank_any or agreement[k] < min_agreement) and rank[k] <= max_rank
+                 and rank[k] < rank_ratio * rank[primary]]
+        if alike:
+            return min(alike, key=rank.get)
     allowed = [k for k in distortion if k == primary or agreement is None or agreement[k] >= min_agreement]
     stable = [k for k in allowed if k not in unstable and np.isfinite(distortion[k])]
     if primary in unstable:
-        if stable:
-            return min(stable, key=distortion.get)
+        best = min(stable, key=distortion.get) if stable else None
     else:
         allowed = stable
-    best = min(allowed, key=distortion.get)
-    return best if distortion[best] < switch_ratio * distortion[primary] else primary
+        best = None
+    if best is None:
+        best = min(allowed, key=distortion.get)
+        if not distortion[best] < switch_ratio * distortion[primary]:
+            return primary
+    # a less distorted image that looks nothing like the keypoint to HKS + WKS is a local fit elsewhere
+    if ranked and rank_veto > 0 and best != primary and rank[best] > rank_veto * rank[primary]:
+        return primary
+    return best
 
 
 def vote_spread(target_vertices: np.ndarray, votes: np.ndarray) -> float:

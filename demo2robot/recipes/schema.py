@@ -118,12 +118,24 @@ class MatchOptions(BaseModel):
     # --descriptor-rank --descriptor-ratio): 93 -> 96 / 100 keypoints, 95 or more at every rank from 0.05
     # to 0.2 and ratio up to 1; fired on the ornament only (the test scenes, scored once: 87 -> 88 / 100,
     # a shoe's heel lost there)
-    max_descriptor_rank: float = Field(0.1, ge=0, le=1, description="a stable alternative that fails "
-                                       "min_agreement takes the keypoint when its image's HKS + WKS descriptor is "
+    max_descriptor_rank: float = Field(0.1, ge=0, le=1, description="a stable alternative "
+                                       "(descriptor_switch) takes the keypoint when its image's HKS + WKS descriptor is "
                                        "among this fraction of the target's area nearest the keypoint's own, and "
                                        "descriptor_ratio holds (0: off)")
-    descriptor_ratio: float = Field(0.75, ge=0, description="an alternative the agreement gate shuts out needs a "
-                                    "descriptor rank below this times the primary map's")
+    descriptor_ratio: float = Field(0.75, ge=0, description="an alternative that takes a keypoint by its "
+                                    "descriptor rank needs a rank below this times the primary map's")
+    # and the same test for alternatives the gate lets through, and its converse: on fresh validation
+    # scenes (benchmarks/bench_keypoint_gate.py --seed 200 --trials 10 --descriptor-switch
+    # --descriptor-veto) HKS/WKS's map, agreeing with the learned one, sent a pen's tip to the grip
+    # (rank 0.18, its own 0.003) and, less distorted, a kettle's handle to its body (rank 0.86 against
+    # the learned map's 0.009): 87 -> 89 / 100 (seed 100: 96 either way; the veto loses shoes there
+    # below 5x, carrot's 92x is the top of its plateau)
+    descriptor_switch: Literal["shut_out", "any"] = Field("any", description="which alternatives may take a "
+                                                          "keypoint by descriptor rank: those min_agreement shuts "
+                                                          "out, or any stable one")
+    descriptor_veto: float = Field(20.0, ge=0, description="an alternative whose image's descriptor rank is "
+                                   "more than this times the primary map's never takes a keypoint on its "
+                                   "distortion (0: off)")
     # a single ZoomOut size's map flips some keypoints between neighbouring parts under 1e-12 m input
     # changes; the medoid of the transfers at several sizes does not (benchmarks/bench_keypoints.py)
     zoomout_sizes: list[Annotated[int, Field(ge=2, le=100)]] = Field(
