@@ -16,10 +16,11 @@ each feature scale (match.fmap_norm, issue 15 item 2). `--radius 0.005,0.01` mov
 with each patch radius (match.transfer_radius) on the same maps, `--max-spread 0.1,1e9` with each
 bound on the ZoomOut votes' spread (match.max_vote_spread; 1 or more: off, the gate before it), and
 `--descriptor-rank 0.1,0 --descriptor-ratio 0.75` with each bound on the HKS + WKS rank of a map that
-takes a keypoint by it (match.max_descriptor_rank, descriptor_ratio; 0: off, the gate before it),
+takes a keypoint by it (match.max_descriptor_rank, descriptor_ratio; 0: off),
 `--descriptor-switch shut_out,any` with each set of maps that may (match.descriptor_switch: the ones the
 agreement gate shuts out, or any stable one), and `--descriptor-veto 20,0` with each bound on the rank
-of a map that takes it by distortion (match.descriptor_veto; 0: off).
+of a map that takes it by distortion (match.descriptor_veto; 0: off). The gate before the descriptor
+rules: `--descriptor-rank 0 --descriptor-veto 0`.
 
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 100 --trials 4          # choose
     .venv/bin/python benchmarks/bench_keypoint_gate.py --seed 0 --trials 4 --only "R,A;1,0.25"  # score
@@ -134,7 +135,7 @@ def main() -> None:
                     "(match.max_vote_spread, a fraction of the target's bounding-box diagonal; 1 or more: off; "
                     "default: the recipe's)")
     ap.add_argument("--descriptor-rank", default=None, help="bounds on the descriptor rank of an alternative "
-                    "the agreement gate shuts out, comma list (match.max_descriptor_rank; 0: off; "
+                    "that takes a keypoint by it, comma list (match.max_descriptor_rank; 0: off; "
                     "default: the recipe's)")
     ap.add_argument("--descriptor-ratio", default=None, help="its rank against the primary's, comma list "
                     "(match.descriptor_ratio; default: the recipe's)")

@@ -581,8 +581,10 @@ def test_the_code_hash_reads_sources_not_the_bytecode_beside_them(tmp_path, monk
     before = digest(pkg)
     (pkg / "__pycache__").mkdir()
     (pkg / "__pycache__" / "fmap.cpython-311.pyc").write_bytes(b"bytecode")
-    (pkg / "stray.pyc").write_bytes(b"bytecode")
     assert digest(pkg) == before
+    (pkg / "sourceless.pyc").write_bytes(b"bytecode")  # imported as a module: it counts
+    assert digest(pkg) != before
+    (pkg / "sourceless.pyc").unlink()
     (pkg / "fmap.py").write_text("x = 2\n")
     assert digest(pkg) != before
     (pkg / "fmap.py").write_text("x = 1\n")

@@ -199,10 +199,53 @@ def test_descriptor_ranks_move_a_keypoint_between_agreeing_maps_both_ways():
     assert choose_map(**body) == "geometric"
     assert choose_map(**body, rank_veto=20.0) == "auto"
     assert choose_map(**{**body, "rank": {"auto": 0.0093, "geometric": 0.15}}, rank_veto=20.0) == "geometric"
-    assert choose_map(**{**body, "rank": {"auto": 0.0093, "geometric": np.nan}}, rank_veto=20.0) == "geometric"
-    # the veto also holds where an unstable primary hands the keypoint on
-    assert choose_map(**body, unstable={"auto"}, rank_veto=20.0) == "auto"
-    assert choose_map(**{**body, "distortion": {"auto": 0.1, "geometric": 0.3}}, unstable={"auto"}) == "geometric"
+    for nan in ({"auto": 0.0093, "geometric": np.nan}, {"auto": np.nan, "geometric": 0.8601}):
+        assert choose_map(**{**body, "rank": nan}, rank_veto=20.0) == "geometric"  # a NaN vetoes nothing
+    # an image within max_rank of the keypoint's descriptor is never "unlike" it, however low the primary's
+    assert choose_map(**{**body, "rank": {"auto": 0.0, "geometric": 0.08}}, rank_veto=20.0) == "geometric"
+    assert choose_map(**{**body, "rank": {"auto": 0.0, "geometric": 0.2}}, rank_veto=20.0) == "auto"
+    # the veto also holds where an unstable primary would hand the keypoint on, whatever the distortions
+    handoff = {**body, "distortion": {"auto": 0.1, "geometric": 0.3}, "unstable": {"auto"}}
+    assert choose_map(**handoff) == "geometric"
+    assert choose_map(**handoff, rank_veto=20.0) == "auto"
+    # ... and takes the vetoed map out, not the others: the next least distorted agreeing one wins
+    three = dict(distortion={"auto": 1.0, "hks": 0.5, "wks": 0.6}, switch_ratio=0.9,
+                 agreement={"auto": 1.0, "hks": 1.0, "wks": 1.0}, min_agreement=0.25,
+                 rank={"auto": 0.01, "hks": 0.5, "wks": 0.03}, max_rank=0.1, rank_ratio=0.75)
+    assert choose_map(**three) == "hks"
+    assert choose_map(**three, rank_veto=20.0) == "wks"
+    # rank_any still passes over unstable or failed alternatives
+    assert choose_map(**tip, rank_any=True, unstable={"geometric"}) == "auto"
+    assert choose_map(**{**tip, "distortion": {"auto": 0.157, "geometric": np.nan}}, rank_any=True) == "auto"
+
+
+def test_transfer_contact_hands_the_recipes_descriptor_options_to_choose_map(monkeypatch):
+    from types import SimpleNamespace
+
+    from demo2robot.matching import contact_transfer
+    from demo2robot.recipes.schema import MatchOptions
+    seen = {}
+
+    def spy(*args):
+        seen["args"] = args
+        return "auto"
+    monkeypatch.setattr(contact_transfer, "choose_map", spy)
+    for name in ("local_distortion", "map_agreement", "vote_spread", "descriptor_rank"):
+        monkeypatch.setattr(contact_transfer, name, lambda *a, **k: 0.5)
+    monkeypatch.setattr(contact_transfer, "transfer_votes", lambda *a, **k: np.array([0]))
+    monkeypatch.setattr(contact_transfer, "_voted", lambda *a, **k: 0)
+    side = SimpleNamespace(from_input=np.array([0]), mesh=SimpleNamespace(vertices=None, faces=None))
+    result = SimpleNamespace(source=side, target=side, remeshed_source_to_target=None)
+    maps = {"auto": SimpleNamespace(result=result, descriptors=SimpleNamespace(source=0, target=0, target_area=0))}
+    contact = SimpleNamespace(vertex=0)
+    options = MatchOptions(descriptor_switch="shut_out", descriptor_veto=7.0, max_descriptor_rank=0.2,
+                           descriptor_ratio=0.5)
+    contact_transfer.transfer_contact(maps, SimpleNamespace(), SimpleNamespace(vertices=np.zeros((1, 3))), contact,
+                                      options)
+    assert seen["args"][-4:] == (0.2, 0.5, False, 7.0)
+    contact_transfer.transfer_contact(maps, SimpleNamespace(), SimpleNamespace(vertices=np.zeros((1, 3))), contact,
+                                      options.model_copy(update={"descriptor_switch": "any"}))
+    assert seen["args"][-2:] == (True, 7.0)
 
 
 def test_an_unstable_primary_yields_the_keypoint_to_a_stable_alternative():

@@ -86,33 +86,35 @@ def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreemen
     `rank_ratio` times the primary's (the lowest such; max_rank 0, or a map without a rank: off; a NaN
     rank never wins, and a primary ranked 0 keeps the keypoint). This comes first: it is the one measure
     here that can tell two different global solutions apart. `rank_any`: any stable alternative may take
-    it so, whether or not it agrees with the primary. `rank_veto` (0: off): an alternative whose image
-    ranks more than this times the primary's never takes the keypoint on its distortion."""
+    it so, whether or not it agrees with the primary.
+
+    `rank_veto` (0: off; independent of `max_rank`): an alternative whose image ranks more than this
+    times the primary's, and more than `max_rank`, is out of the distortion rules above, the unstable
+    primary's hand-off included (with no other alternative left the primary keeps the keypoint). A NaN
+    rank on either side vetoes nothing."""
     primary = next(iter(distortion))
     if switch_ratio <= 0:
         return primary
-    ranked = rank is not None and agreement is not None and all(k in rank for k in distortion)
-    if ranked and max_rank > 0:
+    ranked = rank is not None and all(k in rank for k in distortion)
+    if ranked and max_rank > 0 and agreement is not None:
         alike = [k for k in distortion if k != primary and k not in unstable and np.isfinite(distortion[k])
                  and (rank_any or agreement[k] < min_agreement) and rank[k] <= max_rank
                  and rank[k] < rank_ratio * rank[primary]]
         if alike:
             return min(alike, key=rank.get)
-    allowed = [k for k in distortion if k == primary or agreement is None or agreement[k] >= min_agreement]
+    # a less distorted image that looks nothing like the keypoint to HKS + WKS is a local fit elsewhere
+    vetoed = ({k for k in distortion if k != primary and rank[k] > max(rank_veto * rank[primary], max_rank)}
+              if ranked and rank_veto > 0 else set())
+    allowed = [k for k in distortion if k == primary or (k not in vetoed and (agreement is None
+                                                                              or agreement[k] >= min_agreement))]
     stable = [k for k in allowed if k not in unstable and np.isfinite(distortion[k])]
     if primary in unstable:
-        best = min(stable, key=distortion.get) if stable else None
+        if stable:
+            return min(stable, key=distortion.get)
     else:
         allowed = stable
-        best = None
-    if best is None:
-        best = min(allowed, key=distortion.get)
-        if not distortion[best] < switch_ratio * distortion[primary]:
-            return primary
-    # a less distorted image that looks nothing like the keypoint to HKS + WKS is a local fit elsewhere
-    if ranked and rank_veto > 0 and best != primary and rank[best] > rank_veto * rank[primary]:
-        return primary
-    return best
+    best = min(allowed, key=distortion.get)
+    return best if distortion[best] < switch_ratio * distortion[primary] else primary
 
 
 def vote_spread(target_vertices: np.ndarray, votes: np.ndarray) -> float:

@@ -128,14 +128,14 @@ class MatchOptions(BaseModel):
     # scenes (benchmarks/bench_keypoint_gate.py --seed 200 --trials 10 --descriptor-switch
     # --descriptor-veto) HKS/WKS's map, agreeing with the learned one, sent a pen's tip to the grip
     # (rank 0.18, its own 0.003) and, less distorted, a kettle's handle to its body (rank 0.86 against
-    # the learned map's 0.009): 87 -> 89 / 100 (seed 100: 96 either way; the veto loses shoes there
-    # below 5x, carrot's 92x is the top of its plateau)
+    # the learned map's 0.009): 87 -> 89 / 100, in-sample (seed 100, replayed on its saved maps: 96 either
+    # way; the veto loses shoes there below 5x, carrot's 92x is the top of its plateau); test 90 either way
     descriptor_switch: Literal["shut_out", "any"] = Field("any", description="which alternatives may take a "
                                                           "keypoint by descriptor rank: those min_agreement shuts "
                                                           "out, or any stable one")
     descriptor_veto: float = Field(20.0, ge=0, description="an alternative whose image's descriptor rank is "
-                                   "more than this times the primary map's never takes a keypoint on its "
-                                   "distortion (0: off)")
+                                   "more than this times the primary map's (and more than max_descriptor_rank) "
+                                   "never takes a keypoint on its distortion or from an unstable primary (0: off)")
     # a single ZoomOut size's map flips some keypoints between neighbouring parts under 1e-12 m input
     # changes; the medoid of the transfers at several sizes does not (benchmarks/bench_keypoints.py)
     zoomout_sizes: list[Annotated[int, Field(ge=2, le=100)]] = Field(

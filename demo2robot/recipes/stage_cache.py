@@ -31,9 +31,10 @@ STAGE_CODE = {
 
 
 def _compiled(p: Path) -> bool:
-    # bytecode appears as modules are first imported (unless PYTHONDONTWRITEBYTECODE), so hashing it
-    # made the next process's key differ from the one that wrote the entry
-    return p.suffix == ".pyc" or "__pycache__" in p.parts
+    # bytecode caches appear as modules are first imported (unless PYTHONDONTWRITEBYTECODE), so hashing
+    # them made the next process's key differ from the one that wrote the entry; they only ever mirror
+    # a .py that is hashed (a sourceless .pyc beside the code is imported, so it still counts)
+    return "__pycache__" in p.parts
 
 
 def _hash_path(h, path: Path) -> None:
