@@ -88,7 +88,7 @@ def choose_map(distortion: dict[str, float], switch_ratio: float = 1.0, agreemen
     here that can tell two different global solutions apart. `rank_any`: any stable alternative may take
     it so, whether or not it agrees with the primary.
 
-    `rank_veto` (0: off; independent of `max_rank`): an alternative whose image ranks more than this
+    `rank_veto` (0: off; it holds with max_rank 0 too): an alternative whose image ranks more than this
     times the primary's, and more than `max_rank`, is out of the distortion rules above, the unstable
     primary's hand-off included (with no other alternative left the primary keeps the keypoint). A NaN
     rank on either side vetoes nothing."""
