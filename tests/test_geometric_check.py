@@ -94,7 +94,9 @@ def test_match_returns_the_map_the_check_kept(mug_inputs, monkeypatch, kept):
     assert np.array_equal(result.source_to_target, expected.source_to_target)
     assert np.allclose(result.C, expected.C) and result.fit == expected.fit
     assert result.check.kept == kept and result.features.kind == "colour"  # the features asked for stay on record
-    assert result.timings["total"] >= mine.timings["total"]
+    # the check's own stages are on the result's record (their durations are the machine's, not compared)
+    assert "descriptors" in result.timings and "descriptors" not in mine.timings
+    assert set(mine.timings) <= set(result.timings)
 
 
 def test_the_check_runs_only_for_learned_features_on_whole_shapes(mug_inputs):
