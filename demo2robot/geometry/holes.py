@@ -18,6 +18,20 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     return e[counts[inverse.reshape(-1)] == 1]
 
 
+def holes(faces: np.ndarray, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+    """(boundary_edges, the hole 0..h-1 of each): a hole is a connected set of boundary edges, so a
+    fused scan's jagged rim that touches itself stays one hole, where ordered loops would break it."""
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+
+    rim = boundary_edges(faces)
+    if not len(rim):
+        return rim, np.zeros(0, np.int64)
+    graph = sp.coo_matrix((np.ones(len(rim)), (rim[:, 0], rim[:, 1])), shape=(n_vertices, n_vertices))
+    _, label = connected_components(graph, directed=False)
+    return rim, np.unique(label[rim[:, 0]], return_inverse=True)[1].reshape(-1)
+
+
 def boundary_loops(faces: np.ndarray, pinched: bool = False) -> list[np.ndarray]:
     """Closed loops of edges used by one face only, as vertex index sequences in face order.
 
@@ -133,21 +147,15 @@ def close_bottom(mesh: Mesh, up: np.ndarray, floor: float | None = None, max_hei
 
 def open_area_fraction(mesh: Mesh) -> float:
     """Area of the holes over the surface's own area plus theirs: 0 for a closed surface, about 1/3
-    for one side of a round object seen from one view. A hole is a connected set of boundary edges
-    (a seen region's jagged rim touches itself, so ordered loops would break it into specks); its
-    area is the norm of its vector area 1/2 sum a x b over its edges, which needs no ordering and in
-    which an edge walked there and back cancels."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import connected_components
-
+    for one side of a round object seen from one view. A hole (`holes`) has the norm of its vector
+    area 1/2 sum a x b over its edges, which needs no ordering and in which an edge walked there and
+    back cancels."""
     from demo2robot.geometry.mesh import face_areas
 
-    rim = boundary_edges(mesh.faces)
+    rim, hole = holes(mesh.faces, mesh.n_vertices)
     if not len(rim):
         return 0.0
-    n = mesh.n_vertices
-    _, hole = connected_components(sp.coo_matrix((np.ones(len(rim)), (rim[:, 0], rim[:, 1])), shape=(n, n)), directed=False)
     vector = np.zeros((hole.max() + 1, 3))
-    np.add.at(vector, hole[rim[:, 0]], 0.5 * np.cross(mesh.vertices[rim[:, 0]], mesh.vertices[rim[:, 1]]))
-    holes = float(np.linalg.norm(vector, axis=1).sum())
-    return holes / (float(face_areas(mesh.vertices, mesh.faces).sum()) + holes)
+    np.add.at(vector, hole, 0.5 * np.cross(mesh.vertices[rim[:, 0]], mesh.vertices[rim[:, 1]]))
+    open_area = float(np.linalg.norm(vector, axis=1).sum())
+    return open_area / (float(face_areas(mesh.vertices, mesh.faces).sum()) + open_area)

@@ -16,7 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from demo2robot.geometry.holes import boundary_edges
+from demo2robot.geometry.holes import holes
 from demo2robot.geometry.mesh import Mesh, Texture, face_areas
 
 # enclosed volume / area^1.5 under which a surface with holes has no clear inside (a sphere: 0.094);
@@ -35,21 +35,18 @@ def enclosure(vertices: np.ndarray, faces: np.ndarray) -> tuple[float, float]:
         return 0.0, 0.0
     tri = vertices[faces]
     volume = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum()
-    rim = boundary_edges(faces)
+    rim, of_edge = holes(faces, len(vertices))
     if not len(rim):
         return float(volume / 6.0), 0.0
-    n = len(vertices)
-    _, hole = connected_components(sp.coo_matrix((np.ones(len(rim)), (rim[:, 0], rim[:, 1])), shape=(n, n)),
-                                   directed=False)
-    holes, of_edge = np.unique(hole[rim[:, 0]], return_inverse=True)
+    n_holes = int(of_edge.max()) + 1
     ends = np.r_[rim[:, 0], rim[:, 1]]
-    count = np.bincount(np.r_[of_edge, of_edge], minlength=len(holes))
-    apex = np.stack([np.bincount(np.r_[of_edge, of_edge], vertices[ends][:, d], len(holes)) for d in range(3)], axis=1)
+    count = np.bincount(np.r_[of_edge, of_edge], minlength=n_holes)
+    apex = np.stack([np.bincount(np.r_[of_edge, of_edge], vertices[ends][:, d], n_holes) for d in range(3)], axis=1)
     apex = (apex / count[:, None])[of_edge]
     a, b = vertices[rim[:, 0]], vertices[rim[:, 1]]
     # the cap triangle (b, a, apex) runs each boundary edge back: it closes the surface there
     volume += np.einsum("ij,ij->i", b, np.cross(a, apex)).sum()
-    length = np.bincount(of_edge, np.linalg.norm(a - b, axis=1), len(holes))
+    length = np.bincount(of_edge, np.linalg.norm(a - b, axis=1), n_holes)
     return float(volume / 6.0), float((length ** 2).sum())
 
 
